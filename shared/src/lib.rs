@@ -1,0 +1,13 @@
+//! heliwind's shared crate: the contract in code.
+//!
+//! - [`messages`]: every message type of the contract, as iceoryx2 payloads with their JSON form
+//!   and generated JSON Schema;
+//! - [`topics`]: the topic table (name, payload, rate, publisher, subscribers, iceoryx2 settings);
+//! - [`ipc`]: the only code that calls iceoryx2 builders;
+//! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
+//! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
+//! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes.
+
+pub mod config;
+pub mod messages;
+pub mod vehicle;

@@ -1,0 +1,398 @@
+//! The message types of the heliwind contract: one `#[repr(C)]`, `Copy`, fixed-size struct per
+//! schema, shared by every process (iceoryx2 payload) and every file (MCAP JSON message).
+//!
+//! Conventions (the contract's): SI units unless a name says `_kt`/`_deg`; NED navigation frame,
+//! FRD body frame; Euler angles 3-2-1 (the paper's Eq. 7); the wind vector `W` is the velocity of
+//! the air mass over the ground (where the air moves *to*, Eq. 4). Every message carries `t_ns`
+//! (the instant the quantity refers to, on the vehicle clock), `ingest_ns` (host
+//! `CLOCK_MONOTONIC` when sensor-bridge published the raw sample it derives from) and `seq` (a
+//! per-topic, per-process counter from 0).
+//!
+//! The JSON form has exactly the contract's field names; `seq` and `ingest_ns` may be absent in a
+//! capture (they default to 0), every other field is required. The JSON Schema of each type is
+//! generated from the type itself ([`Message::json_schema`]), so the `///` line of a field is its
+//! schema `description`: it states unit and frame.
+//!
+//! The iceoryx2 type name of each payload is fixed by `#[type_name]` and carries a layout
+//! version (`.v1`): bump it whenever a field is added, so that old and new binaries refuse to
+//! connect instead of misreading each other's bytes.
+
+use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// What every heliwind message type provides: its contract schema name and its common header.
+pub trait Message:
+    ZeroCopySend + Copy + Default + core::fmt::Debug + Serialize + DeserializeOwned + JsonSchema + 'static
+{
+    /// Schema name of the contract (`heliwind.Imu`, …), also the MCAP schema name.
+    const SCHEMA_NAME: &'static str;
+
+    /// The instant the message refers to, vehicle clock, ns.
+    fn t_ns(&self) -> u64;
+    /// Host `CLOCK_MONOTONIC` when sensor-bridge published the originating raw sample, ns.
+    fn ingest_ns(&self) -> u64;
+    /// Per-topic, per-publishing-process counter.
+    fn seq(&self) -> u64;
+    /// Sets the sequence counter (done by the publisher).
+    fn set_seq(&mut self, seq: u64);
+    /// Sets the ingest stamp (done by sensor-bridge on raw samples).
+    fn set_ingest_ns(&mut self, ingest_ns: u64);
+
+    /// The JSON Schema (draft 2020-12) of this type, generated from the type.
+    fn json_schema() -> serde_json::Value {
+        let mut schema = serde_json::to_value(schemars::schema_for!(Self))
+            .unwrap_or_else(|_| serde_json::Value::Null);
+        if let Some(object) = schema.as_object_mut() {
+            object.insert("title".into(), Self::SCHEMA_NAME.into());
+        }
+        schema
+    }
+}
+
+macro_rules! message {
+    ($ty:ident, $schema:literal, $size:literal) => {
+        impl Message for $ty {
+            const SCHEMA_NAME: &'static str = $schema;
+            fn t_ns(&self) -> u64 {
+                self.t_ns
+            }
+            fn ingest_ns(&self) -> u64 {
+                self.ingest_ns
+            }
+            fn seq(&self) -> u64 {
+                self.seq
+            }
+            fn set_seq(&mut self, seq: u64) {
+                self.seq = seq;
+            }
+            fn set_ingest_ns(&mut self, ingest_ns: u64) {
+                self.ingest_ns = ingest_ns;
+            }
+        }
+        // The wire layout is part of the contract between binaries: a change must be deliberate.
+        const _: () = assert!(core::mem::size_of::<$ty>() == $size);
+    };
+}
+
+/// Inertial measurement: body rates and specific force at the IMU (`/sensors/imu`, `/filtered/imu`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Imu.v1")]
+#[repr(C)]
+pub struct Imu {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the sample, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Body angular rates P Q R, body FRD, rad/s.
+    pub gyro_radps: [f64; 3],
+    /// Specific force at the IMU location, body FRD, m/s² (level and still: about [0, 0, -9.81]).
+    pub accel_mps2: [f64; 3],
+}
+message!(Imu, "heliwind.Imu", 72);
+
+/// INS/GPS solution: attitude, CG velocity and position (`/sensors/ins`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Ins.v1")]
+#[repr(C)]
+pub struct Ins {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the solution, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Euler angles roll Φ, pitch Θ, yaw Ψ (3-2-1), rad.
+    pub euler_rad: [f64; 3],
+    /// Inertial velocity of the CG, V_N V_E V_D, NED, m/s.
+    pub vel_ned_mps: [f64; 3],
+    /// Position from the capture origin, NED, m (zeros where unknown).
+    pub pos_ned_m: [f64; 3],
+}
+message!(Ins, "heliwind.Ins", 96);
+
+/// Air data from the Pitot tube (`/sensors/air`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Air.v1")]
+#[repr(C)]
+pub struct Air {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the sample, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// True airspeed along body x from the Pitot (the paper's V_i, Eq. 44), m/s, never below 0.
+    pub airspeed_mps: f64,
+    /// Air density, kg/m³ (0 where unknown).
+    pub density_kgpm3: f64,
+}
+message!(Air, "heliwind.Air", 40);
+
+/// Total control signals as commanded by the flight control system (`/fcs/controls`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Controls.v1")]
+#[repr(C)]
+pub struct Controls {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the command, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Total controls [δped δlat δlon δcol], in the units of the vehicle model's B matrix.
+    pub controls: [f64; 4],
+}
+message!(Controls, "heliwind.Controls", 56);
+
+/// Air velocity from a ground anemometer, already rotated into NED (`/reference/anemometer`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Anemometer.v1")]
+#[repr(C)]
+pub struct Anemometer {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the measurement, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Air velocity (the direction the air moves to) at the sensor, NED, m/s.
+    pub wind_ned_mps: [f64; 3],
+}
+message!(Anemometer, "heliwind.Anemometer", 48);
+
+/// Simulator truth: the wind at the vehicle's CG (`/truth/wind`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.TruthWind.v1")]
+#[repr(C)]
+pub struct TruthWind {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the sample, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Instantaneous wind at the CG (where the air moves to), NED, m/s.
+    pub wind_ned_mps: [f64; 3],
+    /// The simulator's generating mean wind (not a moving average), NED, m/s.
+    pub sustained_ned_mps: [f64; 3],
+}
+message!(TruthWind, "heliwind.TruthWind", 72);
+
+/// Simulator truth: the total vehicle state (`/truth/state`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.TruthState.v1")]
+#[repr(C)]
+pub struct TruthState {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the sample, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Total state [U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s]: m/s (body FRD), rad/s, rad, rad.
+    pub state: [f64; 13],
+    /// Controls [δped δlat δlon δcol] as they act on the vehicle (after delay and actuator lag).
+    pub controls: [f64; 4],
+    /// Current mass of the simulated vehicle, kg.
+    pub mass_kg: f64,
+}
+message!(TruthState, "heliwind.TruthState", 168);
+
+/// The estimator's output, once per filter step (`/estimate/wind`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.WindEstimate.v1")]
+#[repr(C)]
+pub struct WindEstimate {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the filter step (the IMU sample it processed), vehicle clock, ns.
+    pub t_ns: u64,
+    /// ingest_ns of the IMU sample this step processed, host CLOCK_MONOTONIC, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Estimated wind W_N W_E W_D (where the air moves to), NED, m/s.
+    pub wind_ned_mps: [f64; 3],
+    /// One standard deviation of the wind estimate from the covariance, NED, m/s.
+    pub wind_ned_std_mps: [f64; 3],
+    /// Estimated Euler angles roll Φ, pitch Θ, yaw Ψ (3-2-1), rad.
+    pub euler_rad: [f64; 3],
+    /// Wind in body axes V_wind = C_I^B W, body FRD, m/s.
+    pub wind_body_mps: [f64; 3],
+    /// Air-relative velocity V_rel = V_B - V_wind (Eq. 24), body FRD, m/s.
+    pub air_velocity_body_mps: [f64; 3],
+    /// Specific aerodynamic force F̄a, body FRD, m/s².
+    pub aero_force_mps2: [f64; 3],
+    /// Total aerodynamic moment Ma, body FRD, N·m.
+    pub aero_moment_nm: [f64; 3],
+    /// Normalized innovation squared of the step's update (0 when nis_dof is 0), dimensionless.
+    pub nis: f64,
+    /// Number of measurement rows the step's update fused.
+    pub nis_dof: u32,
+    /// Status bits: 1 converged, 2 Pitot fused, 4 INS fused, 8 input rejected, 16 (re)initialised, 32 control stale.
+    pub status: u32,
+}
+message!(WindEstimate, "heliwind.WindEstimate", 208);
+
+/// Status bits of [`WindEstimate::status`] (contract).
+pub mod status {
+    /// Wind σ below the configured bound.
+    pub const CONVERGED: u32 = 1;
+    /// A Pitot sample was fused this step.
+    pub const PITOT_FUSED: u32 = 2;
+    /// An INS sample was fused this step.
+    pub const INS_FUSED: u32 = 4;
+    /// An input was rejected by gating or validation.
+    pub const INPUT_REJECTED: u32 = 8;
+    /// The filter was (re)initialised this step.
+    pub const REINITIALISED: u32 = 16;
+    /// The control input was stale (held or missing).
+    pub const CONTROL_STALE: u32 = 32;
+}
+
+/// Capacity of [`EstimatorState`]'s arrays.
+pub const ESTIMATOR_STATE_MAX: usize = 24;
+
+/// The estimator's full state and its 1σ (`/estimate/state`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.EstimatorState.v1")]
+#[repr(C)]
+pub struct EstimatorState {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the filter step, vehicle clock, ns.
+    pub t_ns: u64,
+    /// ingest_ns of the IMU sample this step processed, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Number of used entries of x and std.
+    pub n: u32,
+    /// State: the 13 states [U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s], then W_N W_E W_D, then gust states; SI; unused 0.
+    pub x: [f64; ESTIMATOR_STATE_MAX],
+    /// One standard deviation of each state from the covariance, same order and units; unused 0.
+    pub std: [f64; ESTIMATOR_STATE_MAX],
+}
+message!(EstimatorState, "heliwind.EstimatorState", 416);
+
+/// What the operator sees: sustained wind and turbulence over a trailing window (`/wind/report`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.WindReport.v1")]
+#[repr(C)]
+pub struct WindReport {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the latest estimate in the window, vehicle clock, ns.
+    pub t_ns: u64,
+    /// ingest_ns of the latest estimate in the window, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Length of the trailing window, s.
+    pub window_s: f64,
+    /// Share of the window's duration covered by estimates (a gap over 0.1 s is uncovered), 0..1.
+    pub fill: f64,
+    /// Sustained wind W0 north, east (where the air moves to), NED, m/s.
+    pub sustained_ned_mps: [f64; 2],
+    /// Sustained (meteorological) wind speed, m/s.
+    pub speed_mps: f64,
+    /// Sustained (meteorological) wind speed, kt.
+    pub speed_kt: f64,
+    /// Direction the wind comes from, degrees clockwise from north, [0, 360).
+    pub direction_from_deg: f64,
+    /// Moving σ of the turbulence C_I^B·δW, body FRD x y z, m/s.
+    pub turbulence_std_body_mps: [f64; 3],
+    /// Moving σ of the turbulence in wind axes: along W0, across, vertical, m/s.
+    pub turbulence_std_wind_mps: [f64; 3],
+    /// Intensity class from the vertical σ (MIL-F-8785C): 0 none, 1 light, 2 moderate, 3 severe.
+    pub intensity: u32,
+    /// Report flags (heliwind extension; see the wind-stats documentation).
+    #[serde(default)]
+    pub flags: u32,
+}
+message!(WindReport, "heliwind.WindReport", 136);
+
+/// Liveness and counters of one service, 1 Hz (`/health/<service>`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Health.v1")]
+#[repr(C)]
+pub struct Health {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Vehicle time of the latest input the service processed (0 before the first), ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when this health sample was published, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Samples received since start, all input topics.
+    pub received: u64,
+    /// Samples published since start, all output topics except health.
+    pub published: u64,
+    /// Input samples lost before they reached the service (gaps in seq), since start.
+    pub dropped: u64,
+    /// Input samples rejected as bad input, since start.
+    pub rejected: u64,
+    /// Restarts of this service seen by its supervisor (0 when unsupervised).
+    pub restarts: u64,
+    /// Latency of the latest processed sample (now - ingest_ns), ns.
+    pub last_latency_ns: u64,
+    /// Largest latency since start, ns.
+    pub max_latency_ns: u64,
+}
+message!(Health, "heliwind.Health", 80);
+
+/// Measured main-rotor speed (`/sensors/rotor`; a heliwind extension of the contract).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.RotorSpeed.v1")]
+#[repr(C)]
+pub struct RotorSpeed {
+    /// Sequence counter per topic and publishing process (absent in captures: 0).
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the measurement, vehicle clock, ns.
+    pub t_ns: u64,
+    /// Host CLOCK_MONOTONIC when sensor-bridge published the raw sample, ns (absent: 0).
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Main-rotor speed, revolutions per minute.
+    pub main_rpm: f64,
+}
+message!(RotorSpeed, "heliwind.RotorSpeed", 32);
+
+/// How far a service has got through its inputs (`/pipeline/progress/<service>`; a heliwind
+/// extension used to pace a replay by acknowledgement).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[type_name("heliwind.Progress.v1")]
+#[repr(C)]
+pub struct Progress {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Vehicle time of the latest input the service has completely processed, ns.
+    pub t_ns: u64,
+    /// ingest_ns of that input, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Number of raw input samples (all topics) the service has completely processed since start.
+    pub processed: u64,
+}
+message!(Progress, "heliwind.Progress", 32);
