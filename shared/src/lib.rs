@@ -11,3 +11,5 @@
 pub mod config;
 pub mod messages;
 pub mod vehicle;
+pub mod capture;
+pub mod topics;

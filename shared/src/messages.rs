@@ -10,7 +10,7 @@
 //!
 //! The JSON form has exactly the contract's field names; `seq` and `ingest_ns` may be absent in a
 //! capture (they default to 0), every other field is required. The JSON Schema of each type is
-//! generated from the type itself ([`Message::json_schema`]), so the `///` line of a field is its
+//! generated from the type itself ([`Message::schema_json`]), so the `///` line of a field is its
 //! schema `description`: it states unit and frame.
 //!
 //! The iceoryx2 type name of each payload is fixed by `#[type_name]` and carries a layout
@@ -21,6 +21,63 @@ use iceoryx2::prelude::ZeroCopySend;
 use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+
+/// JSON cannot carry NaN or ±∞: a non-finite float is written as `null` and read back as NaN,
+/// so that a capture can hold a faulty sensor sample (the reader's validation then rejects it)
+/// instead of failing to encode. The schemas say so (`number` or `null`).
+mod nullable {
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub trait Floats: Sized {
+        fn ser<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
+        fn de<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error>;
+    }
+
+    fn finite(v: f64) -> Option<f64> {
+        v.is_finite().then_some(v)
+    }
+
+    impl Floats for f64 {
+        fn ser<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            match finite(*self) {
+                Some(v) => s.serialize_f64(v),
+                None => s.serialize_none(),
+            }
+        }
+        fn de<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+        }
+    }
+
+    impl<const N: usize> Floats for [f64; N] {
+        fn ser<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.collect_seq(self.iter().map(|v| finite(*v)))
+        }
+        fn de<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let values = Vec::<Option<f64>>::deserialize(d)?;
+            if values.len() != N {
+                return Err(D::Error::invalid_length(
+                    values.len(),
+                    &format!("an array of {N} numbers").as_str(),
+                ));
+            }
+            let mut out = [f64::NAN; N];
+            for (o, v) in out.iter_mut().zip(values) {
+                *o = v.unwrap_or(f64::NAN);
+            }
+            Ok(out)
+        }
+    }
+
+    pub fn serialize<T: Floats, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        v.ser(s)
+    }
+
+    pub fn deserialize<'de, T: Floats, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+        T::de(d)
+    }
+}
 
 /// What every heliwind message type provides: its contract schema name and its common header.
 pub trait Message:
@@ -41,7 +98,7 @@ pub trait Message:
     fn set_ingest_ns(&mut self, ingest_ns: u64);
 
     /// The JSON Schema (draft 2020-12) of this type, generated from the type.
-    fn json_schema() -> serde_json::Value {
+    fn schema_json() -> serde_json::Value {
         let mut schema = serde_json::to_value(schemars::schema_for!(Self))
             .unwrap_or_else(|_| serde_json::Value::Null);
         if let Some(object) = schema.as_object_mut() {
@@ -90,8 +147,12 @@ pub struct Imu {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Body angular rates P Q R, body FRD, rad/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub gyro_radps: [f64; 3],
     /// Specific force at the IMU location, body FRD, m/s² (level and still: about [0, 0, -9.81]).
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub accel_mps2: [f64; 3],
 }
 message!(Imu, "heliwind.Imu", 72);
@@ -110,10 +171,16 @@ pub struct Ins {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Euler angles roll Φ, pitch Θ, yaw Ψ (3-2-1), rad.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub euler_rad: [f64; 3],
     /// Inertial velocity of the CG, V_N V_E V_D, NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub vel_ned_mps: [f64; 3],
     /// Position from the capture origin, NED, m (zeros where unknown).
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub pos_ned_m: [f64; 3],
 }
 message!(Ins, "heliwind.Ins", 96);
@@ -132,8 +199,12 @@ pub struct Air {
     #[serde(default)]
     pub ingest_ns: u64,
     /// True airspeed along body x from the Pitot (the paper's V_i, Eq. 44), m/s, never below 0.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub airspeed_mps: f64,
     /// Air density, kg/m³ (0 where unknown).
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub density_kgpm3: f64,
 }
 message!(Air, "heliwind.Air", 40);
@@ -152,6 +223,8 @@ pub struct Controls {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Total controls [δped δlat δlon δcol], in the units of the vehicle model's B matrix.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 4]")]
     pub controls: [f64; 4],
 }
 message!(Controls, "heliwind.Controls", 56);
@@ -170,6 +243,8 @@ pub struct Anemometer {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Air velocity (the direction the air moves to) at the sensor, NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub wind_ned_mps: [f64; 3],
 }
 message!(Anemometer, "heliwind.Anemometer", 48);
@@ -188,8 +263,12 @@ pub struct TruthWind {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Instantaneous wind at the CG (where the air moves to), NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub wind_ned_mps: [f64; 3],
     /// The simulator's generating mean wind (not a moving average), NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub sustained_ned_mps: [f64; 3],
 }
 message!(TruthWind, "heliwind.TruthWind", 72);
@@ -208,10 +287,16 @@ pub struct TruthState {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Total state [U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s]: m/s (body FRD), rad/s, rad, rad.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 13]")]
     pub state: [f64; 13],
     /// Controls [δped δlat δlon δcol] as they act on the vehicle (after delay and actuator lag).
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 4]")]
     pub controls: [f64; 4],
     /// Current mass of the simulated vehicle, kg.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub mass_kg: f64,
 }
 message!(TruthState, "heliwind.TruthState", 168);
@@ -230,20 +315,36 @@ pub struct WindEstimate {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Estimated wind W_N W_E W_D (where the air moves to), NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub wind_ned_mps: [f64; 3],
     /// One standard deviation of the wind estimate from the covariance, NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub wind_ned_std_mps: [f64; 3],
     /// Estimated Euler angles roll Φ, pitch Θ, yaw Ψ (3-2-1), rad.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub euler_rad: [f64; 3],
     /// Wind in body axes V_wind = C_I^B W, body FRD, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub wind_body_mps: [f64; 3],
     /// Air-relative velocity V_rel = V_B - V_wind (Eq. 24), body FRD, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub air_velocity_body_mps: [f64; 3],
     /// Specific aerodynamic force F̄a, body FRD, m/s².
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub aero_force_mps2: [f64; 3],
     /// Total aerodynamic moment Ma, body FRD, N·m.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub aero_moment_nm: [f64; 3],
     /// Normalized innovation squared of the step's update (0 when nis_dof is 0), dimensionless.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub nis: f64,
     /// Number of measurement rows the step's update fused.
     pub nis_dof: u32,
@@ -287,8 +388,12 @@ pub struct EstimatorState {
     /// Number of used entries of x and std.
     pub n: u32,
     /// State: the 13 states [U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s], then W_N W_E W_D, then gust states; SI; unused 0.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; ESTIMATOR_STATE_MAX]")]
     pub x: [f64; ESTIMATOR_STATE_MAX],
     /// One standard deviation of each state from the covariance, same order and units; unused 0.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; ESTIMATOR_STATE_MAX]")]
     pub std: [f64; ESTIMATOR_STATE_MAX],
 }
 message!(EstimatorState, "heliwind.EstimatorState", 416);
@@ -307,20 +412,36 @@ pub struct WindReport {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Length of the trailing window, s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub window_s: f64,
     /// Share of the window's duration covered by estimates (a gap over 0.1 s is uncovered), 0..1.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub fill: f64,
     /// Sustained wind W0 north, east (where the air moves to), NED, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 2]")]
     pub sustained_ned_mps: [f64; 2],
     /// Sustained (meteorological) wind speed, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub speed_mps: f64,
     /// Sustained (meteorological) wind speed, kt.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub speed_kt: f64,
     /// Direction the wind comes from, degrees clockwise from north, [0, 360).
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub direction_from_deg: f64,
     /// Moving σ of the turbulence C_I^B·δW, body FRD x y z, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub turbulence_std_body_mps: [f64; 3],
     /// Moving σ of the turbulence in wind axes: along W0, across, vertical, m/s.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; 3]")]
     pub turbulence_std_wind_mps: [f64; 3],
     /// Intensity class from the vertical σ (MIL-F-8785C): 0 none, 1 light, 2 moderate, 3 severe.
     pub intensity: u32,
@@ -374,6 +495,8 @@ pub struct RotorSpeed {
     #[serde(default)]
     pub ingest_ns: u64,
     /// Main-rotor speed, revolutions per minute.
+    #[serde(with = "nullable")]
+    #[schemars(with = "Option<f64>")]
     pub main_rpm: f64,
 }
 message!(RotorSpeed, "heliwind.RotorSpeed", 32);

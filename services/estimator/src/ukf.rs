@@ -1,0 +1,764 @@
+//! A generic unscented Kalman filter on fixed-size nalgebra matrices: the engine the wind
+//! filter is built on (the paper's Eqs. 25–37).
+//!
+//! # Notation (the paper's)
+//! - `n` (const `N`): state dimension; `X̂` the state estimate, `P` (`P_x`) its covariance.
+//! - `S = 2n + 1` (const `S`): number of sigma points `𝒳ᵢ`, stored as the columns of an `n × S`
+//!   matrix; `C_x` the Cholesky factor of `P` (Eq. 31).
+//! - `W`: the weights; `Wm` for means, `Wc` for covariances (equal in Julier's set).
+//! - `Q`: process noise covariance, `R`: measurement noise covariance (Eq. 26).
+//! - `M` (const `M`): size of the full measurement vector `Z`; `Ẑ` its prediction, `Z̃ = Z − Ẑ`
+//!   the innovation (Eq. 28), `P_z` the innovation covariance, `P_xz` the state–measurement
+//!   cross-covariance, `K = P_xz P_z⁻¹` the gain (Eq. 29).
+//!
+//! # What it implements
+//! - Sigma points (Eqs. 30–32): Julier's set with parameter κ, spread `√(n+κ)`,
+//!   `W₀ = κ/(n+κ)`, `Wᵢ = 1/(2(n+κ))`; the paper's set is κ = 1 and is the default. The
+//!   scaled set (α, β, κ) of van der Merwe is the option: `λ = α²(n+κ) − n`, spread `√(n+λ)`,
+//!   `Wm₀ = λ/(n+λ)`, `Wc₀ = Wm₀ + 1 − α² + β`, `Wᵢ = 1/(2(n+λ))`. `Wm` sums to 1 in both.
+//!   Both halves of Eq. 30 are centred on `X̂(k|k)` (its lower branch's `k+1|k` is a typo).
+//! - Predict (Eqs. 33–35): every point through the process model, weighted mean, `P + Q`.
+//! - Update (Eqs. 27–29, 33–34, 36–37), correcting two typos of the paper: `P_z` includes `R`
+//!   (Eq. 36 leaves it out) and `P_xz` is built from deviations `𝒳̃ᵢ` (Eq. 37 writes `𝒳ᵢ`).
+//!   The gain comes from a Cholesky solve with `P_z`, never an explicit inverse.
+//! - Partial measurements: a row mask `[bool; M]` says which rows are fresh. An inactive row
+//!   gets zero innovation, a zero `P_xz` column and a unit, decoupled `P_z` diagonal, so its
+//!   column of `K` is zero and it cannot move the state; no allocation is needed.
+//! - Angles: configured state and measurement rows are angles. Their means are circular
+//!   (`atan2(Σ W sin, Σ W cos)`), their residuals wrapped to (−π, π], and angle states are kept
+//!   in (−π, π]; so sigma points near ±π average to ±π, not 0.
+//! - χ² gating support: the NIS of any group of rows on its own sub-block, before the update
+//!   ([`Innovation::group_nis`]), and χ² quantiles ([`chi2_quantile`]).
+//! - Numerical guards: covariances are symmetrised; a failed Cholesky is retried with a small
+//!   diagonal jitter ([`guarded_cholesky`]); non-finite results are an `Err`. Every step computes
+//!   into temporaries and commits only on success, so an error never leaves NaN in the filter.
+//!
+//! # Which sigma points predict the measurement
+//! [`MeasurementSigmas::Propagated`] (the default, Eq. 33): `𝒵ᵢ = H(𝒳ᵢ(k+1|k))` from the points
+//! the last predict propagated, so this step's `Q` reaches `P` but not `P_z` or `P_xz`. This is
+//! also what filterpy 1.4.5's `UnscentedKalmanFilter.update` does: it reuses `sigmas_f` from
+//! `predict`. [`MeasurementSigmas::Redrawn`]: fresh points drawn from `(X̂(k+1|k), P(k+1|k))`,
+//! which include `Q` (mherb/kalman's choice); on a linear model this is exactly the linear
+//! Kalman filter. With no predict since the last update or reset, both modes draw from (X̂, P).
+//!
+//! Nothing here allocates on the heap or panics; everything lives in `SVector`/`SMatrix`.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Numerical and configuration failures of the filter.
+#[derive(Debug, Error, Clone, Copy, PartialEq)]
+pub enum UkfError {
+    /// A parameter fails validation (sigma-point set, probability, dimension...).
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(&'static str),
+    /// A covariance that must be positive definite is not, even after the diagonal jitter.
+    #[error("{0} is not positive definite, even after adding a diagonal jitter")]
+    NotPositiveDefinite(&'static str),
+    /// A NaN or infinity appeared in the named quantity.
+    #[error("non-finite value in {0}")]
+    NonFinite(&'static str),
+    /// A row or state index is not below the dimension.
+    #[error("index {index} out of range for dimension {dim}")]
+    IndexOutOfRange {
+        /// The offending index.
+        index: usize,
+        /// The dimension it must be below.
+        dim: usize,
+    },
+    /// The innovation was computed before the filter state last changed.
+    #[error("innovation is stale: the filter changed since it was computed")]
+    StaleInnovation,
+}
+
+/// The sigma-point set (configuration; validated by [`SigmaPoints::new`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SigmaSet {
+    /// Julier's set: spread `√(n+κ)`, `W₀ = κ/(n+κ)`, `Wᵢ = 1/(2(n+κ))`. Needs `n + κ > 0`.
+    Julier {
+        /// κ, dimensionless; the paper uses 1.
+        kappa: f64,
+    },
+    /// Van der Merwe's scaled set: `λ = α²(n+κ) − n`. Needs `α > 0` and `n + κ > 0`.
+    MerweScaled {
+        /// α, the spread scale (> 0).
+        alpha: f64,
+        /// β, prior-distribution term of `Wc₀` (2 is optimal for a Gaussian).
+        beta: f64,
+        /// κ, secondary scale.
+        kappa: f64,
+    },
+}
+
+impl Default for SigmaSet {
+    /// The paper's set (Eqs. 30–32): Julier with κ = 1.
+    fn default() -> Self {
+        SigmaSet::Julier { kappa: 1.0 }
+    }
+}
+
+/// Which sigma points the measurement prediction uses (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasurementSigmas {
+    /// The points propagated by the last predict (Eq. 33; filterpy 1.4.5 does the same).
+    #[default]
+    Propagated,
+    /// Points redrawn from the predicted `(X̂, P)`, which include `Q`.
+    Redrawn,
+}
+
+/// The number of sigma points for `n` states, `2n + 1`; usable as a const argument:
+/// `Ukf<16, { sigma_count(16) }, 13>`.
+pub const fn sigma_count(n: usize) -> usize {
+    2 * n + 1
+}
+
+/// Validated weights and spread of a sigma-point set for `N` states and `S = 2N+1` points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SigmaPoints<const N: usize, const S: usize> {
+    set: SigmaSet,
+    spread: f64,
+    wm: SVector<f64, S>,
+    wc: SVector<f64, S>,
+}
+
+impl<const N: usize, const S: usize> SigmaPoints<N, S> {
+    /// Computes the weights, rejecting non-finite parameters and a non-positive `n+κ` or `α`.
+    /// `S != 2N+1` (or `N = 0`) is a compile-time error:
+    /// ```compile_fail
+    /// use heliwind_estimator::ukf::{SigmaPoints, SigmaSet};
+    /// let _ = SigmaPoints::<3, 6>::new(SigmaSet::default()); // 3 states need 7 points
+    /// ```
+    pub fn new(set: SigmaSet) -> Result<Self, UkfError> {
+        const { assert!(N > 0 && S == 2 * N + 1, "sigma-point count S must equal 2N+1") };
+        let n = N as f64;
+        // `c` is n+κ (Julier) or n+λ (scaled): the squared spread and the weight denominator.
+        let (c, wm0, wc0) = match set {
+            SigmaSet::Julier { kappa } => {
+                if !kappa.is_finite() || n + kappa <= 0.0 {
+                    return Err(UkfError::InvalidParameter("Julier needs finite kappa, n+kappa > 0"));
+                }
+                (n + kappa, kappa / (n + kappa), kappa / (n + kappa))
+            }
+            SigmaSet::MerweScaled { alpha, beta, kappa } => {
+                if !(alpha.is_finite() && beta.is_finite() && kappa.is_finite()) {
+                    return Err(UkfError::InvalidParameter("scaled set needs finite alpha, beta, kappa"));
+                }
+                if alpha <= 0.0 || n + kappa <= 0.0 {
+                    return Err(UkfError::InvalidParameter("scaled set needs alpha > 0, n+kappa > 0"));
+                }
+                let lambda = alpha * alpha * (n + kappa) - n;
+                let wm0 = lambda / (n + lambda);
+                (n + lambda, wm0, wm0 + 1.0 - alpha * alpha + beta)
+            }
+        };
+        let mut wm = SVector::<f64, S>::repeat(0.5 / c);
+        let mut wc = wm;
+        wm[0] = wm0;
+        wc[0] = wc0;
+        let spread = c.sqrt();
+        if !(spread.is_finite() && spread > 0.0 && wm.iter().chain(wc.iter()).all(|w| w.is_finite())) {
+            return Err(UkfError::InvalidParameter("sigma-point weights are not finite"));
+        }
+        Ok(Self { set, spread, wm, wc })
+    }
+
+    /// The set these weights were made from.
+    pub fn set(&self) -> SigmaSet {
+        self.set
+    }
+
+    /// Spread `√(n+κ)` or `√(n+λ)`: the points sit at `X̂ ± spread · C_x(i)`.
+    pub fn spread(&self) -> f64 {
+        self.spread
+    }
+
+    /// Mean weights `Wm` (sum to 1).
+    pub fn wm(&self) -> &SVector<f64, S> {
+        &self.wm
+    }
+
+    /// Covariance weights `Wc` (equal to `Wm` for Julier's set).
+    pub fn wc(&self) -> &SVector<f64, S> {
+        &self.wc
+    }
+
+    /// Draws the sigma points of `(x, p)` (Eq. 30) as columns: `x`, then `x + spread·C_x(i)`,
+    /// then `x − spread·C_x(i)`, with `C_x` the guarded Cholesky factor of `p`.
+    pub fn draw(
+        &self,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+    ) -> Result<SMatrix<f64, N, S>, UkfError> {
+        self.draw_counted(x, p).map(|(points, _)| points)
+    }
+
+    fn draw_counted(
+        &self,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+    ) -> Result<(SMatrix<f64, N, S>, bool), UkfError> {
+        finite(x, "state X")?;
+        let factor = guarded_cholesky(p, "state covariance P")?;
+        let mut points = SMatrix::<f64, N, S>::zeros();
+        points.set_column(0, x);
+        for (i, c) in factor.l.column_iter().enumerate() {
+            let d = c * self.spread;
+            points.set_column(1 + i, &(x + d));
+            points.set_column(1 + N + i, &(x - d));
+        }
+        Ok((points, factor.jitter > 0.0))
+    }
+}
+
+/// A Cholesky factor from [`guarded_cholesky`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CholeskyFactor<const K: usize> {
+    /// Lower-triangular `L` with `L Lᵀ = (A + Aᵀ)/2 + jitter · I`.
+    pub l: SMatrix<f64, K, K>,
+    /// The diagonal jitter that had to be added (0 when none was needed).
+    pub jitter: f64,
+}
+
+/// Relative sizes of the diagonal jitter tried, in turn, when a factorisation fails: small
+/// enough not to bias a healthy covariance, big enough to absorb rounding-level indefiniteness.
+const JITTER_STEPS: [f64; 4] = [1e-12, 1e-10, 1e-8, 1e-6];
+
+/// Cholesky factor of the symmetrised `a`; if it fails, retried with `ε · max|aᵢᵢ|` added to
+/// the diagonal for ε in 1e-12, 1e-10, 1e-8, 1e-6. Non-finite input is `NonFinite`, failure
+/// after the last try `NotPositiveDefinite`; `what` names the matrix in the error.
+pub fn guarded_cholesky<const K: usize>(
+    a: &SMatrix<f64, K, K>,
+    what: &'static str,
+) -> Result<CholeskyFactor<K>, UkfError> {
+    let (chol, jitter) = guarded(a, what)?;
+    Ok(CholeskyFactor { l: chol.l(), jitter })
+}
+
+fn guarded<const K: usize>(
+    a: &SMatrix<f64, K, K>,
+    what: &'static str,
+) -> Result<(Cholesky<f64, Const<K>>, f64), UkfError> {
+    finite(a, what)?;
+    let sym = symmetrised(a);
+    if let Some(chol) = sym.cholesky() {
+        return Ok((chol, 0.0));
+    }
+    let scale = sym.diagonal().amax().max(f64::MIN_POSITIVE);
+    for step in JITTER_STEPS {
+        let jitter = step * scale;
+        let mut m = sym;
+        for i in 0..K {
+            m[(i, i)] += jitter;
+        }
+        if let Some(chol) = m.cholesky() {
+            return Ok((chol, jitter));
+        }
+    }
+    Err(UkfError::NotPositiveDefinite(what))
+}
+
+fn symmetrised<const K: usize>(a: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
+    (a + a.transpose()) * 0.5
+}
+
+fn finite<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    what: &'static str,
+) -> Result<(), UkfError> {
+    if m.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(UkfError::NonFinite(what))
+    }
+}
+
+/// Wraps an angle to (−π, π], rad.
+pub fn wrap_angle(a_rad: f64) -> f64 {
+    let r = (a_rad + PI).rem_euclid(2.0 * PI) - PI;
+    if r <= -PI { r + 2.0 * PI } else { r }
+}
+
+/// A `[bool; K]` mask with `true` at the given indices (angle rows, active rows, a group).
+pub fn index_mask<const K: usize>(
+    indices: impl IntoIterator<Item = usize>,
+) -> Result<[bool; K], UkfError> {
+    let mut mask = [false; K];
+    for index in indices {
+        *mask
+            .get_mut(index)
+            .ok_or(UkfError::IndexOutOfRange { index, dim: K })? = true;
+    }
+    Ok(mask)
+}
+
+/// Weighted mean of the columns of `points` (Eq. 34); rows flagged in `angles` get the
+/// circular mean `atan2(Σ W sin, Σ W cos)`, in (−π, π].
+pub fn weighted_mean<const K: usize, const S: usize>(
+    points: &SMatrix<f64, K, S>,
+    wm: &SVector<f64, S>,
+    angles: &[bool; K],
+) -> SVector<f64, K> {
+    let mut mean = points * wm;
+    for (r, _) in angles.iter().enumerate().filter(|(_, a)| **a) {
+        let row = points.row(r);
+        let s: f64 = row.iter().zip(wm.iter()).map(|(v, w)| w * v.sin()).sum();
+        let c: f64 = row.iter().zip(wm.iter()).map(|(v, w)| w * v.cos()).sum();
+        mean[r] = wrap_angle(s.atan2(c));
+    }
+    mean
+}
+
+/// `a − b`, with rows flagged in `angles` wrapped to (−π, π].
+pub fn residual<const K: usize>(
+    a: &SVector<f64, K>,
+    b: &SVector<f64, K>,
+    angles: &[bool; K],
+) -> SVector<f64, K> {
+    let mut d = a - b;
+    for (v, _) in d.iter_mut().zip(angles).filter(|(_, a)| **a) {
+        *v = wrap_angle(*v);
+    }
+    d
+}
+
+/// The process model `Φ` of Eq. 25: one state propagated over `dt_s` (without noise).
+pub trait ProcessModel<const N: usize> {
+    /// What the model needs besides the state (controls, for the helicopter).
+    type Input: ?Sized;
+    /// `X(k+1) = Φ{X(k), U(k)}` over `dt_s` seconds.
+    fn propagate(&self, x: &SVector<f64, N>, input: &Self::Input, dt_s: f64) -> SVector<f64, N>;
+}
+
+/// The measurement model `H` of Eq. 25: the full predicted measurement vector of a state.
+pub trait MeasurementModel<const N: usize, const M: usize> {
+    /// What the model needs besides the state.
+    type Input: ?Sized;
+    /// `Z = H{X, U}`, all `M` rows (the mask picks the fresh ones at the update).
+    fn measure(&self, x: &SVector<f64, N>, input: &Self::Input) -> SVector<f64, M>;
+}
+
+/// Filter options (validated by [`Ukf::new`]). Make angle masks with [`index_mask`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UkfConfig<const N: usize, const M: usize> {
+    /// Sigma-point set; default the paper's (Julier, κ = 1).
+    pub sigma_set: SigmaSet,
+    /// Which points predict the measurement; default the paper's (propagated).
+    pub measurement_sigmas: MeasurementSigmas,
+    /// States that are angles in rad (heliwind: yaw Ψ, index 8).
+    pub state_angles: [bool; N],
+    /// Measurement rows that are angles in rad (heliwind: Ψ, row 8).
+    pub measurement_angles: [bool; M],
+}
+
+impl<const N: usize, const M: usize> Default for UkfConfig<N, M> {
+    fn default() -> Self {
+        Self {
+            sigma_set: SigmaSet::default(),
+            measurement_sigmas: MeasurementSigmas::default(),
+            state_angles: [false; N],
+            measurement_angles: [false; M],
+        }
+    }
+}
+
+/// Normalised innovation squared `Z̃ᵀ P_z⁻¹ Z̃` over `dof` rows.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Nis {
+    /// The NIS value (χ²-distributed with `dof` degrees of freedom when the filter is right).
+    pub value: f64,
+    /// Number of rows it covers.
+    pub dof: usize,
+}
+
+/// The predicted measurement statistics of one update (Eqs. 28, 34, 36, 37), for all `M` rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation<const N: usize, const M: usize> {
+    /// Predicted measurement `Ẑ(k+1|k)` (Eq. 34), circular mean on angle rows.
+    pub z_pred: SVector<f64, M>,
+    /// Innovation `Z̃ = Z − Ẑ` (Eq. 28), wrapped on angle rows; non-finite where `Z` was.
+    pub residual: SVector<f64, M>,
+    /// Innovation covariance `P_z = Σ Wc Z̃ᵢ Z̃ᵢᵀ + R` (Eq. 36 with its `R`).
+    pub p_z: SMatrix<f64, M, M>,
+    /// Cross-covariance `P_xz = Σ Wc 𝒳̃ᵢ Z̃ᵢᵀ` (Eq. 37 with deviations).
+    pub p_xz: SMatrix<f64, N, M>,
+    epoch: u64,
+    repaired: bool,
+}
+
+impl<const N: usize, const M: usize> Innovation<N, M> {
+    /// NIS over the rows `active` flags; a non-finite innovation on an active row is `NonFinite`.
+    pub fn nis(&self, active: &[bool; M]) -> Result<Nis, UkfError> {
+        let (p_z, nu, dof) = self.masked(active)?;
+        if dof == 0 {
+            return Ok(Nis::default());
+        }
+        let (chol, _) = guarded(&p_z, "innovation covariance P_z")?;
+        Ok(Nis { value: nu.dot(&chol.solve(&nu)), dof })
+    }
+
+    /// NIS of one group of rows on its own sub-block of `P_z` (e.g. attitude `6..9`), for a χ²
+    /// gate before the update: compare with [`chi2_quantile`]`(dof, p)` and drop the group
+    /// from the mask if it is exceeded.
+    pub fn group_nis(&self, rows: impl IntoIterator<Item = usize>) -> Result<Nis, UkfError> {
+        self.nis(&index_mask(rows)?)
+    }
+
+    /// `P_z` with inactive rows and columns replaced by the identity, and `Z̃` zeroed there.
+    fn masked(
+        &self,
+        active: &[bool; M],
+    ) -> Result<(SMatrix<f64, M, M>, SVector<f64, M>, usize), UkfError> {
+        let mut p_z = self.p_z;
+        let mut nu = self.residual;
+        let mut dof = 0;
+        for (i, &on) in active.iter().enumerate() {
+            if on {
+                dof += 1;
+                if !nu[i].is_finite() {
+                    return Err(UkfError::NonFinite("measurement Z"));
+                }
+            } else {
+                nu[i] = 0.0;
+                p_z.row_mut(i).fill(0.0);
+                p_z.column_mut(i).fill(0.0);
+                p_z[(i, i)] = 1.0;
+            }
+        }
+        Ok((p_z, nu, dof))
+    }
+}
+
+/// The unscented Kalman filter: `N` states, `S = 2N+1` sigma points, `M` measurement rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ukf<const N: usize, const S: usize, const M: usize> {
+    points: SigmaPoints<N, S>,
+    mode: MeasurementSigmas,
+    state_angles: [bool; N],
+    measurement_angles: [bool; M],
+    x: SVector<f64, N>,
+    p: SMatrix<f64, N, N>,
+    q: SMatrix<f64, N, N>,
+    r: SMatrix<f64, M, M>,
+    /// `𝒳ᵢ(k+1|k)` of the last predict, while the estimate is still that prediction.
+    propagated: Option<SMatrix<f64, N, S>>,
+    /// Bumped by every change of state or noise, to detect a stale [`Innovation`].
+    epoch: u64,
+    repairs: u64,
+}
+
+impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
+    /// Builds a filter at `(x0, p0)` with noises `q`, `r`; checks the sigma set and that
+    /// `p0` factorises and `q`, `r` are finite with a non-negative diagonal.
+    pub fn new(
+        config: &UkfConfig<N, M>,
+        x0: SVector<f64, N>,
+        p0: SMatrix<f64, N, N>,
+        q: SMatrix<f64, N, N>,
+        r: SMatrix<f64, M, M>,
+    ) -> Result<Self, UkfError> {
+        let mut ukf = Self {
+            points: SigmaPoints::new(config.sigma_set)?,
+            mode: config.measurement_sigmas,
+            state_angles: config.state_angles,
+            measurement_angles: config.measurement_angles,
+            x: SVector::zeros(),
+            p: SMatrix::identity(),
+            q: SMatrix::zeros(),
+            r: SMatrix::identity(),
+            propagated: None,
+            epoch: 0,
+            repairs: 0,
+        };
+        ukf.set_q(q)?;
+        ukf.set_r(r)?;
+        ukf.reset(x0, p0)?;
+        Ok(ukf)
+    }
+
+    /// Restarts at `(x, p)` (angle states wrapped); on `Err` the filter is unchanged.
+    pub fn reset(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> Result<(), UkfError> {
+        finite(&x, "state X")?;
+        guarded(&p, "state covariance P")?;
+        self.x = self.wrapped_state(x);
+        self.p = symmetrised(&p);
+        self.propagated = None;
+        self.epoch += 1;
+        Ok(())
+    }
+
+    /// Replaces `Q` (finite, non-negative diagonal; symmetrised).
+    pub fn set_q(&mut self, q: SMatrix<f64, N, N>) -> Result<(), UkfError> {
+        self.q = checked_noise(&q, "process noise Q")?;
+        self.epoch += 1;
+        Ok(())
+    }
+
+    /// Replaces `R` (finite, non-negative diagonal; symmetrised).
+    pub fn set_r(&mut self, r: SMatrix<f64, M, M>) -> Result<(), UkfError> {
+        self.r = checked_noise(&r, "measurement noise R")?;
+        self.epoch += 1;
+        Ok(())
+    }
+
+    /// State estimate `X̂`.
+    pub fn x(&self) -> &SVector<f64, N> {
+        &self.x
+    }
+
+    /// State covariance `P`.
+    pub fn p(&self) -> &SMatrix<f64, N, N> {
+        &self.p
+    }
+
+    /// Process noise `Q`.
+    pub fn q(&self) -> &SMatrix<f64, N, N> {
+        &self.q
+    }
+
+    /// Measurement noise `R`.
+    pub fn r(&self) -> &SMatrix<f64, M, M> {
+        &self.r
+    }
+
+    /// The sigma-point weights in use.
+    pub fn sigma_points(&self) -> &SigmaPoints<N, S> {
+        &self.points
+    }
+
+    /// The propagated points `𝒳ᵢ(k+1|k)` of the last predict, until the next update or reset.
+    pub fn propagated_sigmas(&self) -> Option<&SMatrix<f64, N, S>> {
+        self.propagated.as_ref()
+    }
+
+    /// How many factorisations so far needed the diagonal jitter (a health count).
+    pub fn repairs(&self) -> u64 {
+        self.repairs
+    }
+
+    /// Predict (Eqs. 30–35): draws points from `(X̂, P)`, propagates each over `dt_s`, and
+    /// sets `X̂(k+1|k)` to their mean and `P(k+1|k)` to their covariance plus `Q`.
+    pub fn predict<F: ProcessModel<N>>(
+        &mut self,
+        model: &F,
+        input: &F::Input,
+        dt_s: f64,
+    ) -> Result<(), UkfError> {
+        if !dt_s.is_finite() {
+            return Err(UkfError::NonFinite("time step dt"));
+        }
+        let (chi, repaired) = self.points.draw_counted(&self.x, &self.p)?;
+        let mut prop = SMatrix::<f64, N, S>::zeros();
+        for (i, c) in chi.column_iter().enumerate() {
+            prop.set_column(i, &model.propagate(&c.into_owned(), input, dt_s));
+        }
+        finite(&prop, "process model output")?;
+        let x = weighted_mean(&prop, &self.points.wm, &self.state_angles);
+        let mut p = self.q;
+        for (c, &w) in prop.column_iter().zip(self.points.wc.iter()) {
+            let d = residual(&c.into_owned(), &x, &self.state_angles);
+            p.ger(w, &d, &d, 1.0);
+        }
+        let p = symmetrised(&p);
+        finite(&p, "predicted covariance P")?;
+        self.x = x;
+        self.p = p;
+        self.propagated = Some(prop);
+        self.epoch += 1;
+        self.repairs += u64::from(repaired);
+        Ok(())
+    }
+
+    /// The measurement prediction for `z` (all rows), to gate on before [`Ukf::update_with`].
+    /// `z` may hold anything (even NaN) on rows that will be inactive.
+    pub fn innovation<H: MeasurementModel<N, M>>(
+        &self,
+        model: &H,
+        input: &H::Input,
+        z: &SVector<f64, M>,
+    ) -> Result<Innovation<N, M>, UkfError> {
+        let (chi, repaired) = match (self.mode, &self.propagated) {
+            (MeasurementSigmas::Propagated, Some(prop)) => (*prop, false),
+            _ => self.points.draw_counted(&self.x, &self.p)?,
+        };
+        let mut zs = SMatrix::<f64, M, S>::zeros();
+        for (i, c) in chi.column_iter().enumerate() {
+            zs.set_column(i, &model.measure(&c.into_owned(), input));
+        }
+        finite(&zs, "measurement model output")?;
+        let z_pred = weighted_mean(&zs, &self.points.wm, &self.measurement_angles);
+        let mut p_z = self.r;
+        let mut p_xz = SMatrix::<f64, N, M>::zeros();
+        for ((cx, cz), &w) in chi.column_iter().zip(zs.column_iter()).zip(self.points.wc.iter()) {
+            let dz = residual(&cz.into_owned(), &z_pred, &self.measurement_angles);
+            let dx = residual(&cx.into_owned(), &self.x, &self.state_angles);
+            p_z.ger(w, &dz, &dz, 1.0);
+            p_xz.ger(w, &dx, &dz, 1.0);
+        }
+        let p_z = symmetrised(&p_z);
+        finite(&p_z, "innovation covariance P_z")?;
+        finite(&p_xz, "cross-covariance P_xz")?;
+        Ok(Innovation {
+            z_pred,
+            residual: residual(z, &z_pred, &self.measurement_angles),
+            p_z,
+            p_xz,
+            epoch: self.epoch,
+            repaired,
+        })
+    }
+
+    /// Update (Eqs. 27–29) with the rows `active` flags: `K = P_xz P_z⁻¹` by a Cholesky solve,
+    /// `X̂ += K Z̃`, `P −= K P_z Kᵀ` (symmetrised). Returns the NIS over the active rows; with
+    /// none active nothing changes. On `Err` the filter is unchanged.
+    pub fn update_with(
+        &mut self,
+        innovation: &Innovation<N, M>,
+        active: &[bool; M],
+    ) -> Result<Nis, UkfError> {
+        if innovation.epoch != self.epoch {
+            return Err(UkfError::StaleInnovation);
+        }
+        let (p_z, nu, dof) = innovation.masked(active)?;
+        if dof == 0 {
+            return Ok(Nis::default());
+        }
+        let (chol, jitter) = guarded(&p_z, "innovation covariance P_z")?;
+        let mut p_xz = innovation.p_xz;
+        for (mut col, _) in p_xz.column_iter_mut().zip(active).filter(|(_, a)| !**a) {
+            col.fill(0.0);
+        }
+        let k_t = chol.solve(&p_xz.transpose());
+        let k = k_t.transpose();
+        let nis = nu.dot(&chol.solve(&nu));
+        let x = self.wrapped_state(self.x + k * nu);
+        let p = symmetrised(&(self.p - k * p_z * k_t));
+        finite(&x, "updated state X")?;
+        finite(&p, "updated covariance P")?;
+        if !nis.is_finite() {
+            return Err(UkfError::NonFinite("NIS"));
+        }
+        self.x = x;
+        self.p = p;
+        self.propagated = None;
+        self.epoch += 1;
+        self.repairs += u64::from(innovation.repaired) + u64::from(jitter > 0.0);
+        Ok(Nis { value: nis, dof })
+    }
+
+    /// [`Ukf::innovation`] then [`Ukf::update_with`], for callers that do not gate.
+    pub fn update<H: MeasurementModel<N, M>>(
+        &mut self,
+        model: &H,
+        input: &H::Input,
+        z: &SVector<f64, M>,
+        active: &[bool; M],
+    ) -> Result<Nis, UkfError> {
+        let innovation = self.innovation(model, input, z)?;
+        self.update_with(&innovation, active)
+    }
+
+    fn wrapped_state(&self, mut x: SVector<f64, N>) -> SVector<f64, N> {
+        for (v, _) in x.iter_mut().zip(&self.state_angles).filter(|(_, a)| **a) {
+            *v = wrap_angle(*v);
+        }
+        x
+    }
+}
+
+fn checked_noise<const K: usize>(
+    m: &SMatrix<f64, K, K>,
+    what: &'static str,
+) -> Result<SMatrix<f64, K, K>, UkfError> {
+    finite(m, what)?;
+    if m.diagonal().iter().any(|&d| d < 0.0) {
+        return Err(UkfError::InvalidParameter("noise covariance has a negative diagonal"));
+    }
+    Ok(symmetrised(m))
+}
+
+/// The χ² quantile: the `x` with `P(χ²_dof ≤ x) = probability` (e.g. dof 3, 0.9999 → 21.108).
+///
+/// Exact closed forms of the χ² survival function for integer dof (a finite sum of Poisson
+/// terms for even dof; `erfc` plus a finite sum for odd dof), with `erfc` from a Chebyshev fit
+/// (Numerical Recipes' `erfcc`, relative error < 1.2e-7), inverted by bisection. Agrees with
+/// scipy's `chi2.ppf` to 1e-6 relative for dof 1..=13 (tested). Not for the hot path: compute
+/// the gates once at construction.
+pub fn chi2_quantile(dof: usize, probability: f64) -> Result<f64, UkfError> {
+    if dof == 0 || dof > 1000 {
+        return Err(UkfError::InvalidParameter("chi-square dof must be in 1..=1000"));
+    }
+    if !(probability > 0.0 && probability < 1.0) {
+        return Err(UkfError::InvalidParameter("chi-square probability must be in (0, 1)"));
+    }
+    let tail = 1.0 - probability;
+    let mut hi = dof as f64 + 10.0;
+    while chi2_survival(dof, hi) > tail {
+        hi *= 2.0;
+        if hi > 1e7 {
+            return Err(UkfError::InvalidParameter("chi-square probability too close to 1"));
+        }
+    }
+    let mut lo = 0.0;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_survival(dof, mid) > tail {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(0.5 * (lo + hi))
+}
+
+/// χ² quantiles at `probability` for dof `1..=K` (entry `i` is dof `i + 1`): a gate table.
+pub fn chi2_quantiles<const K: usize>(probability: f64) -> Result<[f64; K], UkfError> {
+    let mut table = [0.0; K];
+    for (i, q) in table.iter_mut().enumerate() {
+        *q = chi2_quantile(i + 1, probability)?;
+    }
+    Ok(table)
+}
+
+/// `P(χ²_dof > x)` for integer dof ≥ 1.
+fn chi2_survival(dof: usize, x: f64) -> f64 {
+    let h = 0.5 * x;
+    let (mut sum, mut term, first, start) = if dof.is_multiple_of(2) {
+        (0.0, 1.0, 0.0, 1)
+    } else {
+        // Odd: erfc(√(x/2)) + √(2/π) e^(−x/2) Σ_{j=1}^{(dof−1)/2} x^(j−½)/(1·3···(2j−1)).
+        (0.0, x.sqrt() * (2.0 / PI).sqrt(), erfc(h.sqrt()), 2)
+    };
+    let terms = if dof.is_multiple_of(2) { dof / 2 } else { (dof - 1) / 2 };
+    for j in 0..terms {
+        sum += term;
+        term *= if dof.is_multiple_of(2) { h / (j + start) as f64 } else { x / (2 * (j + start) - 1) as f64 };
+    }
+    first + (-h).exp() * sum
+}
+
+/// Complementary error function, relative error < 1.2e-7 (Numerical Recipes' `erfcc`).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = [
+        -1.265_512_23,
+        1.000_023_68,
+        0.374_091_96,
+        0.096_784_18,
+        -0.186_288_06,
+        0.278_868_07,
+        -1.135_203_98,
+        1.488_515_87,
+        -0.822_152_23,
+        0.170_872_77,
+    ];
+    let series = poly.iter().rev().fold(0.0, |acc, c| c + t * acc);
+    let ans = t * (-z * z + series).exp();
+    if x >= 0.0 { ans } else { 2.0 - ans }
+}
