@@ -13,3 +13,5 @@ pub mod messages;
 pub mod vehicle;
 pub mod capture;
 pub mod topics;
+pub mod ipc;
+pub mod cli;

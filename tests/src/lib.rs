@@ -1,1 +1,136 @@
-//! placeholder
+//! Helpers for heliwind's whole-pipeline tests: unique namespaces, child processes that are
+//! always cleaned up (by process id) and bounded waits.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// A namespace no other test (or test run) uses.
+pub fn unique_namespace(tag: &str) -> String {
+    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let tag: String = tag.chars().filter(|c| c.is_ascii_alphanumeric()).take(8).collect();
+    format!("t{}{}x{}", std::process::id(), tag, n)
+}
+
+/// A child process that is killed (SIGKILL, by its pid) and reaped when dropped.
+#[derive(Debug)]
+pub struct Proc {
+    /// The child.
+    pub child: Child,
+    /// Lines of its stdout, as they come.
+    pub lines: Option<mpsc::Receiver<String>>,
+    name: String,
+}
+
+impl Proc {
+    /// Starts `program` with `args`; stdout is captured line by line, stderr inherited.
+    pub fn start(program: &Path, args: &[&str]) -> std::io::Result<Proc> {
+        Proc::start_with(program, args, &[])
+    }
+
+    /// Like [`Proc::start`], with extra environment variables.
+    pub fn start_with(program: &Path, args: &[&str], env: &[(&str, &str)]) -> std::io::Result<Proc> {
+        let mut cmd = Command::new(program);
+        cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::inherit());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let mut child = cmd.spawn()?;
+        let (tx, rx) = mpsc::channel();
+        if let Some(out) = child.stdout.take() {
+            std::thread::spawn(move || {
+                for line in BufReader::new(out).lines().map_while(Result::ok) {
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        Ok(Proc {
+            child,
+            lines: Some(rx),
+            name: program.display().to_string(),
+        })
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Sends `signal` to this process only.
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: kill(2) on the pid of a child we own and have not reaped yet.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, signal);
+        }
+    }
+
+    /// Waits at most `timeout` for the process to exit; its status code (None if killed by a
+    /// signal), or `Err` on timeout.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> Result<Option<i32>, String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => return Ok(status.code()),
+                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
+                Ok(None) => return Err(format!("{} did not exit within {timeout:?}", self.name)),
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+
+    /// Collects stdout lines until `done(lines)` holds or `timeout` passes.
+    pub fn collect_until(
+        &mut self,
+        timeout: Duration,
+        mut done: impl FnMut(&[String]) -> bool,
+    ) -> Vec<String> {
+        let deadline = Instant::now() + timeout;
+        let mut out = Vec::new();
+        let Some(rx) = &self.lines else { return out };
+        while Instant::now() < deadline && !done(&out) {
+            match rx.recv_timeout(Duration::from_millis(20)) {
+                Ok(line) => out.push(line),
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        out
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+/// The directory of the built binaries of this workspace (next to the test executable).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let mut dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir.ends_with("deps") {
+        dir.pop();
+    }
+    dir
+}
+
+/// A workspace binary by name (`heliwind`, `heliwind-estimator`, …).
+pub fn bin(name: &str) -> PathBuf {
+    bin_dir().join(name)
+}
+
+/// The project root.
+pub fn project_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
