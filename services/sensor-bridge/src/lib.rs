@@ -1,1 +1,13 @@
-//! placeholder
+//! heliwind sensor-bridge: where samples enter the pipeline.
+//!
+//! - [`validate`]: every input sample is checked (finite fields, strictly increasing time per
+//!   topic, plausible ranges); a rejected sample is counted by reason and never published;
+//! - [`source`]: a capture (or a simulated flight) becomes one time-ordered stream of samples,
+//!   validated in the order the file holds them, with the INS lever-arm correction applied;
+//! - [`pacing`]: when the next sample may go out: at real time × rate, or — for `--max` —
+//!   by acknowledgement, never more than a bounded window of vehicle time ahead of the slowest
+//!   consumer that is alive.
+
+pub mod pacing;
+pub mod source;
+pub mod validate;

@@ -1,1 +1,321 @@
-fn main() {}
+//! `heliwind-sensor-bridge`: validates raw samples from a capture and publishes them into the
+//! pipeline, at real time × rate or as fast as the pipeline absorbs them (`--max`).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, bail};
+use clap::Parser;
+use heliwind_sensor_bridge::pacing::{AckWindow, due_at};
+use heliwind_sensor_bridge::source::{self, Sample, Stream};
+use heliwind_sensor_bridge::validate::Validator;
+use heliwind_shared::capture::{AnyMessage, read_capture};
+use heliwind_shared::cli::{BadInput, ServiceArgs, init_telemetry, main_with};
+use heliwind_shared::ipc::{
+    self, Context, Flow, HealthCounters, HealthReporter, IpcError, Publisher, Subscriber, Wake,
+    mono_ns,
+};
+use heliwind_shared::messages::*;
+use heliwind_shared::topics;
+
+/// Publishes validated raw samples into the heliwind pipeline.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+    /// The MCAP capture to publish.
+    #[arg(long)]
+    capture: PathBuf,
+    /// Publish at R × real time (default 1).
+    #[arg(long, conflicts_with = "max")]
+    rate: Option<f64>,
+    /// Publish as fast as the pipeline absorbs it, paced by acknowledgement: nothing dropped.
+    #[arg(long)]
+    max: bool,
+    /// Consumers to pace on (and to wait for before starting and at the end).
+    #[arg(long, value_delimiter = ',', default_value = "notch-filter,estimator,wind-stats,logger")]
+    pace_on: Vec<String>,
+    /// How far (vehicle time) the bridge may run ahead of the slowest consumer in `--max`, ms.
+    #[arg(long, default_value_t = 250)]
+    window_ms: u64,
+    /// A consumer silent this long (host time) is no longer waited for, ms.
+    #[arg(long, default_value_t = 2000)]
+    stall_ms: u64,
+    /// How long to wait for every consumer to connect, s.
+    #[arg(long, default_value_t = 30.0)]
+    connect_timeout_s: f64,
+    /// Position of the INS velocity reference point relative to the CG, body FRD, m.
+    #[arg(long, value_delimiter = ',', num_args = 3, default_value = "0,0,0")]
+    ins_offset_m: Vec<f64>,
+    /// Write the run summary (JSON) here instead of stdout.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+}
+
+struct Ports {
+    imu: Publisher<Imu>,
+    ins: Publisher<Ins>,
+    air: Publisher<Air>,
+    controls: Publisher<Controls>,
+    rotor: Publisher<RotorSpeed>,
+    anemometer: Publisher<Anemometer>,
+    truth_wind: Publisher<TruthWind>,
+    truth_state: Publisher<TruthState>,
+}
+
+impl Ports {
+    fn open(ctx: &Context) -> Result<Self, IpcError> {
+        Ok(Ports {
+            imu: ctx.publisher(topics::SENSORS_IMU)?,
+            ins: ctx.publisher(topics::SENSORS_INS)?,
+            air: ctx.publisher(topics::SENSORS_AIR)?,
+            controls: ctx.publisher(topics::FCS_CONTROLS)?,
+            rotor: ctx.publisher(topics::SENSORS_ROTOR)?,
+            anemometer: ctx.publisher(topics::REFERENCE_ANEMOMETER)?,
+            truth_wind: ctx.publisher(topics::TRUTH_WIND)?,
+            truth_state: ctx.publisher(topics::TRUTH_STATE)?,
+        })
+    }
+
+    /// Stamps `ingest_ns` and publishes.
+    fn publish(&self, sample: &Sample) -> Result<(), IpcError> {
+        let now = mono_ns();
+        fn stamped<T: Message>(mut m: T, now: u64) -> T {
+            m.set_ingest_ns(now);
+            m
+        }
+        match sample.message {
+            AnyMessage::Imu(m) => self.imu.publish(stamped(m, now)).map(drop),
+            AnyMessage::Ins(m) => self.ins.publish(stamped(m, now)).map(drop),
+            AnyMessage::Air(m) => self.air.publish(stamped(m, now)).map(drop),
+            AnyMessage::Controls(m) => self.controls.publish(stamped(m, now)).map(drop),
+            AnyMessage::RotorSpeed(m) => self.rotor.publish(stamped(m, now)).map(drop),
+            AnyMessage::Anemometer(m) => self.anemometer.publish(stamped(m, now)).map(drop),
+            AnyMessage::TruthWind(m) => self.truth_wind.publish(stamped(m, now)).map(drop),
+            AnyMessage::TruthState(m) => self.truth_state.publish(stamped(m, now)).map(drop),
+            _ => Ok(()),
+        }
+    }
+
+    /// Subscribers per raw topic: (topic, connected subscribers).
+    fn subscribers(&self) -> [(&'static str, usize); 4] {
+        [
+            (self.imu.topic().name(), self.imu.subscribers()),
+            (self.ins.topic().name(), self.ins.subscribers()),
+            (self.air.topic().name(), self.air.subscribers()),
+            (self.controls.topic().name(), self.controls.subscribers()),
+        ]
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    init_telemetry(&args.service.log);
+    main_with(|| run(args))
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    ipc::signals::install().context("installing the signal handler")?;
+    let file = args.capture.display().to_string();
+    let capture = read_capture(&args.capture)?;
+    let offset: [f64; 3] = args
+        .ins_offset_m
+        .as_slice()
+        .try_into()
+        .map_err(|_| BadInput("--ins-offset-m needs three numbers".into()))?;
+    let stream = source::from_capture(&capture, &file, offset, &mut Validator::default())?;
+    if stream.samples.is_empty() {
+        bail!(BadInput(format!("{file}: no valid samples to publish")));
+    }
+    drop(capture);
+
+    let ctx = Context::new("sensor-bridge", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ports = Ports::open(&ctx)?;
+    let mut progress: Vec<Subscriber<Progress>> = Vec::new();
+    for name in &args.pace_on {
+        let topic = topics::progress_topic(name)
+            .ok_or_else(|| BadInput(format!("--pace-on: `{name}` is not a consumer service")))?;
+        progress.push(ctx.subscriber(topic, true)?);
+    }
+    let mut health = HealthReporter::new(&ctx)?;
+    wait_for_consumers(&args, &ports, &progress)?;
+
+    let started = Instant::now();
+    let mut window = AckWindow::new(
+        &args.pace_on.iter().map(String::as_str).collect::<Vec<_>>(),
+        args.window_ms * 1_000_000,
+        args.stall_ms * 1_000_000,
+        mono_ns(),
+    );
+    let mut counters = HealthCounters {
+        rejected: stream.rejected_total(),
+        ..HealthCounters::default()
+    };
+    let published = if args.max {
+        publish_paced(&stream, &ports, &progress, &mut window, &mut health, &mut counters)?
+    } else {
+        publish_timed(&stream, &ports, &progress, &mut window, &mut health, &mut counters, args.rate.unwrap_or(1.0))?
+    };
+    health.publish(&counters, mono_ns())?;
+    health.stopping();
+    let summary = serde_json::json!({
+        "capture": file,
+        "published": published,
+        "published_total": published.values().sum::<u64>(),
+        "rejected": stream.rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
+        "rejected_total": stream.rejected_total(),
+        "stalls": window.stalls(),
+        "stalled": window.stalled(),
+        "complete": published.values().sum::<u64>() == stream.samples.len() as u64,
+        "last_imu_t_ns": stream.last_imu_t_ns,
+        "wall_s": started.elapsed().as_secs_f64(),
+        "vehicle_s": stream.samples.last().map(|s| s.message.t_ns()).unwrap_or(0).saturating_sub(stream.samples[0].message.t_ns()) as f64 * 1e-9,
+    });
+    match &args.summary {
+        Some(path) => std::fs::write(path, summary.to_string())
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => println!("{summary}"),
+    }
+    Ok(())
+}
+
+/// Waits until every raw topic has the subscribers the paced consumers open, and every paced
+/// consumer's acknowledgement publisher exists: then no first sample can be missed.
+fn wait_for_consumers(args: &Args, ports: &Ports, progress: &[Subscriber<Progress>]) -> anyhow::Result<()> {
+    let deadline = Instant::now() + Duration::from_secs_f64(args.connect_timeout_s);
+    loop {
+        let mut missing = Vec::new();
+        for (topic, subscribers) in ports.subscribers() {
+            let spec = topics::spec(topic).map(|s| s.subscribers).unwrap_or(&[]);
+            let needed = spec.iter().filter(|s| args.pace_on.iter().any(|p| p == *s)).count();
+            if subscribers < needed {
+                missing.push(format!("{topic} has {subscribers} of {needed} subscribers"));
+            }
+        }
+        for (name, p) in args.pace_on.iter().zip(progress) {
+            if p.publishers() == 0 {
+                missing.push(format!("{name} is not up"));
+            }
+        }
+        if missing.is_empty() {
+            return Ok(());
+        }
+        if ipc::signals::stop_requested() {
+            bail!("stopped while waiting for consumers");
+        }
+        if Instant::now() > deadline {
+            bail!("consumers did not connect within {} s: {}", args.connect_timeout_s, missing.join("; "));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn drain_progress(progress: &[Subscriber<Progress>], window: &mut AckWindow) -> Result<(), IpcError> {
+    for (i, sub) in progress.iter().enumerate() {
+        while let Some(p) = sub.receive()? {
+            window.heard(i, p.t_ns, mono_ns());
+        }
+    }
+    Ok(())
+}
+
+fn count(published: &mut BTreeMap<String, u64>, sample: &Sample) {
+    *published.entry(sample.topic.to_owned()).or_insert(0) += 1;
+}
+
+fn publish_paced(
+    stream: &Stream,
+    ports: &Ports,
+    progress: &[Subscriber<Progress>],
+    window: &mut AckWindow,
+    health: &mut HealthReporter,
+    counters: &mut HealthCounters,
+) -> anyhow::Result<BTreeMap<String, u64>> {
+    let first_t = stream.samples[0].message.t_ns();
+    let last_t = stream.last_imu_t_ns.unwrap_or(first_t);
+    let mut next = 0usize;
+    let mut published = BTreeMap::new();
+    let listeners: Vec<_> = progress.iter().filter_map(|p| p.listener()).collect();
+    if listeners.is_empty() {
+        // Nobody to pace on: publish everything at once.
+        for s in &stream.samples {
+            ports.publish(s)?;
+            count(&mut published, s);
+        }
+        return Ok(published);
+    }
+    ipc::event_loop(&listeners, Duration::from_millis(20), |wake| -> anyhow::Result<Flow> {
+        drain_progress(progress, window)?;
+        while let Some(sample) = stream.samples.get(next) {
+            if !window.may_publish(sample.message.t_ns(), first_t, mono_ns()) {
+                break;
+            }
+            ports.publish(sample)?;
+            count(&mut published, sample);
+            counters.t_ns = sample.message.t_ns();
+            next += 1;
+        }
+        counters.published = next as u64;
+        if wake == Wake::Tick {
+            health.tick(counters)?;
+        }
+        if next == stream.samples.len() && window.all_reached(last_t, mono_ns()) {
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    })?;
+    if next < stream.samples.len() {
+        tracing::warn!(published = next, total = stream.samples.len(), "stopped before the end of the capture");
+    }
+    Ok(published)
+}
+
+fn publish_timed(
+    stream: &Stream,
+    ports: &Ports,
+    progress: &[Subscriber<Progress>],
+    window: &mut AckWindow,
+    health: &mut HealthReporter,
+    counters: &mut HealthCounters,
+    rate: f64,
+) -> anyhow::Result<BTreeMap<String, u64>> {
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!(BadInput(format!("--rate must be a positive number, got {rate}")));
+    }
+    let first_t = stream.samples[0].message.t_ns();
+    let start = mono_ns();
+    let mut published = BTreeMap::new();
+    for sample in &stream.samples {
+        let due = due_at(sample.message.t_ns(), first_t, start, rate);
+        loop {
+            if ipc::signals::stop_requested() {
+                return Ok(published);
+            }
+            let now = mono_ns();
+            if now >= due {
+                break;
+            }
+            // The bridge is the source: it sleeps until a sample is due, at most a tick at a time.
+            std::thread::sleep(Duration::from_nanos((due - now).min(100_000_000)));
+            health.tick(counters)?;
+        }
+        ports.publish(sample)?;
+        count(&mut published, sample);
+        counters.t_ns = sample.message.t_ns();
+        counters.published += 1;
+    }
+    // Let the consumers finish what they have.
+    let last_t = stream.last_imu_t_ns.unwrap_or(first_t);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !progress.is_empty() && Instant::now() < deadline && !ipc::signals::stop_requested() {
+        drain_progress(progress, window)?;
+        if window.all_reached(last_t, mono_ns()) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(published)
+}

@@ -1,0 +1,292 @@
+//! The log files: what goes into them, when chunks are closed, when a new file is started and
+//! what happens when the disk is full.
+//!
+//! **Crash safety.** The MCAP writer keeps the open chunk in memory; [`LogWriter::maybe_flush`]
+//! closes it every `flush_interval` (default 0.5 s) of host time, and the chunk size is bounded
+//! too, so a crash or power loss loses at most the last flush interval. A file cut off that way
+//! has no summary; [`crate::recover`] rewrites it complete (`heliwind-logger --recover`).
+//! `flush` does not `fsync`: the data is in the page cache, which survives a process crash but
+//! not a power cut of the host. `fsync_on_flush` trades I/O for that.
+//!
+//! **Rotation.** With `rotate_bytes` or `rotate_s` set, the log continues in
+//! `<stem>-0001.mcap`, `<stem>-0002.mcap`, … next to the first file; each file is a complete
+//! capture with its own schemas and channels.
+//!
+//! **Full disk.** A write error (ENOSPC or any other) finishes nothing and retries nothing: the
+//! writer logs one clear error naming the file, stops writing, and counts every later message as
+//! dropped. The rest of the pipeline never notices: the logger keeps draining its subscribers.
+
+use std::io::BufWriter;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter};
+
+/// When to close chunks and start new files.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogPolicy {
+    /// Close the open chunk at least this often, host time, ns.
+    pub flush_interval_ns: u64,
+    /// Start a new file after this many bytes of messages (0: never).
+    pub rotate_bytes: u64,
+    /// Start a new file after this much host time, ns (0: never).
+    pub rotate_ns: u64,
+    /// `fsync` the file after every flush.
+    pub fsync_on_flush: bool,
+}
+
+impl Default for LogPolicy {
+    fn default() -> Self {
+        LogPolicy {
+            flush_interval_ns: 500_000_000,
+            rotate_bytes: 0,
+            rotate_ns: 0,
+            fsync_on_flush: false,
+        }
+    }
+}
+
+/// Counters of the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LogCounters {
+    /// Messages written.
+    pub written: u64,
+    /// Messages not written because logging had stopped on an error.
+    pub dropped: u64,
+    /// Files started.
+    pub files: u64,
+}
+
+/// The log: one file at a time, rotated by policy.
+pub struct LogWriter {
+    base: PathBuf,
+    policy: LogPolicy,
+    current: Option<CaptureWriter<BufWriter<File>>>,
+    current_path: PathBuf,
+    opened_ns: u64,
+    last_flush_ns: u64,
+    bytes: u64,
+    stopped: Option<String>,
+    counters: LogCounters,
+}
+
+impl core::fmt::Debug for LogWriter {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("LogWriter")
+            .field("current", &self.current_path)
+            .field("counters", &self.counters)
+            .field("stopped", &self.stopped)
+            .finish()
+    }
+}
+
+impl LogWriter {
+    /// Creates the first file at `base`; `now_ns` is host time.
+    pub fn create(base: &Path, policy: LogPolicy, now_ns: u64) -> Result<Self, CaptureError> {
+        let current = CaptureWriter::create(base)?;
+        Ok(LogWriter {
+            base: base.to_path_buf(),
+            policy,
+            current: Some(current),
+            current_path: base.to_path_buf(),
+            opened_ns: now_ns,
+            last_flush_ns: now_ns,
+            bytes: 0,
+            stopped: None,
+            counters: LogCounters {
+                files: 1,
+                ..LogCounters::default()
+            },
+        })
+    }
+
+    /// Writes one message received at host time `now_ns`.
+    pub fn log(&mut self, topic: &str, message: &AnyMessage, now_ns: u64) {
+        if self.stopped.is_some() {
+            self.counters.dropped += 1;
+            return;
+        }
+        if self.rotation_due(now_ns) {
+            self.rotate(now_ns);
+        }
+        let Some(writer) = self.current.as_mut() else {
+            self.counters.dropped += 1;
+            return;
+        };
+        match message.write_to(writer, topic, now_ns) {
+            Ok(()) => {
+                self.counters.written += 1;
+                // A message costs about its JSON size; close enough for rotation.
+                self.bytes += 256;
+            }
+            Err(e) => self.stop(e),
+        }
+    }
+
+    /// Closes the open chunk if the flush interval has passed.
+    pub fn maybe_flush(&mut self, now_ns: u64) {
+        if now_ns.saturating_sub(self.last_flush_ns) >= self.policy.flush_interval_ns {
+            self.flush(now_ns);
+        }
+    }
+
+    /// Closes the open chunk now.
+    pub fn flush(&mut self, now_ns: u64) {
+        self.last_flush_ns = now_ns;
+        if self.stopped.is_some() {
+            return;
+        }
+        if let Some(writer) = self.current.as_mut() {
+            if let Err(e) = writer.flush() {
+                self.stop(e);
+                return;
+            }
+            if self.policy.fsync_on_flush
+                && let Ok(file) = File::options().append(true).open(&self.current_path)
+            {
+                let _ = file.sync_data();
+            }
+        }
+    }
+
+    /// Writes summary and footer of the current file.
+    pub fn finish(mut self) -> Result<LogCounters, CaptureError> {
+        if let Some(writer) = self.current.take()
+            && self.stopped.is_none()
+        {
+            writer.finish()?;
+        }
+        Ok(self.counters)
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> LogCounters {
+        self.counters
+    }
+
+    /// Why logging stopped, if it did.
+    pub fn stopped(&self) -> Option<&str> {
+        self.stopped.as_deref()
+    }
+
+    /// The file being written.
+    pub fn current_path(&self) -> &Path {
+        &self.current_path
+    }
+
+    fn rotation_due(&self, now_ns: u64) -> bool {
+        (self.policy.rotate_bytes > 0 && self.bytes >= self.policy.rotate_bytes)
+            || (self.policy.rotate_ns > 0
+                && now_ns.saturating_sub(self.opened_ns) >= self.policy.rotate_ns)
+    }
+
+    fn rotate(&mut self, now_ns: u64) {
+        if let Some(old) = self.current.take()
+            && let Err(e) = old.finish()
+        {
+            self.stop(e);
+            return;
+        }
+        let next = rotated_path(&self.base, self.counters.files);
+        match CaptureWriter::create(&next) {
+            Ok(w) => {
+                tracing::info!(file = %next.display(), "log rotated");
+                self.current = Some(w);
+                self.current_path = next;
+                self.opened_ns = now_ns;
+                self.bytes = 0;
+                self.counters.files += 1;
+            }
+            Err(e) => self.stop(e),
+        }
+    }
+
+    fn stop(&mut self, e: CaptureError) {
+        let reason = e.to_string();
+        tracing::error!(
+            file = %self.current_path.display(),
+            "logging stopped: {reason} (the pipeline keeps running; later messages are dropped)"
+        );
+        // Do not try to finish a file we cannot write: leave it to recovery.
+        if let Some(writer) = self.current.take() {
+            std::mem::forget(writer);
+        }
+        self.stopped = Some(reason);
+    }
+}
+
+/// The name of the `index`-th rotated file after `base` (`log.mcap` → `log-0001.mcap`).
+pub fn rotated_path(base: &Path, index: u64) -> PathBuf {
+    let stem = base.file_stem().and_then(|s| s.to_str()).unwrap_or("log");
+    let ext = base.extension().and_then(|s| s.to_str()).unwrap_or("mcap");
+    base.with_file_name(format!("{stem}-{index:04}.{ext}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use heliwind_shared::capture::read_capture;
+    use heliwind_shared::messages::Imu;
+
+    fn imu(t: u64) -> AnyMessage {
+        AnyMessage::Imu(Imu {
+            t_ns: t,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn a_log_holds_every_message_with_publish_time_when_received() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.mcap");
+        let mut w = LogWriter::create(&path, LogPolicy::default(), 0).unwrap();
+        for i in 0..50 {
+            w.log("/sensors/imu", &imu(i * 10), 1_000 + i);
+        }
+        let counters = w.finish().unwrap();
+        assert_eq!(counters.written, 50);
+        let cap = read_capture(&path).unwrap();
+        assert_eq!(cap.records.len(), 50);
+        assert_eq!(cap.records[7].log_time, 70);
+        assert_eq!(cap.records[7].publish_time, 1_007);
+    }
+
+    #[test]
+    fn rotation_by_time_starts_numbered_files_that_are_complete() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.mcap");
+        let policy = LogPolicy {
+            rotate_ns: 1_000,
+            ..LogPolicy::default()
+        };
+        let mut w = LogWriter::create(&path, policy, 0).unwrap();
+        for i in 0..30 {
+            w.log("/sensors/imu", &imu(i), i * 100);
+        }
+        let counters = w.finish().unwrap();
+        assert_eq!(counters.files, 3);
+        let total: usize = [path.clone(), rotated_path(&path, 1), rotated_path(&path, 2)]
+            .iter()
+            .map(|p| read_capture(p).unwrap().records.len())
+            .sum();
+        assert_eq!(total, 30);
+    }
+
+    #[test]
+    fn a_write_error_stops_logging_without_panicking() {
+        // /dev/full accepts the open and fails every write with ENOSPC: a full disk.
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            return;
+        }
+        let Ok(mut w) = LogWriter::create(full, LogPolicy::default(), 0) else {
+            return; // creating already failed with a clear error: also acceptable
+        };
+        for i in 0..20_000 {
+            w.log("/sensors/imu", &imu(i), i);
+            w.maybe_flush(i * 1_000_000);
+        }
+        assert!(w.stopped().is_some(), "a full disk must stop logging");
+        assert!(w.counters().dropped > 0);
+    }
+}
