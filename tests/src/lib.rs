@@ -122,8 +122,26 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
-/// A workspace binary by name (`heliwind`, `heliwind-estimator`, …).
+/// A workspace binary by name (`heliwind`, `heliwind-estimator`, …), built first if needed.
+///
+/// The pipeline tests run the real service binaries, which are other packages' targets: cargo
+/// does not build them for this package's tests, so the first call builds them (same profile
+/// as the tests), and a test never runs a stale service.
 pub fn bin(name: &str) -> PathBuf {
+    static BUILT: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+    BUILT.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.current_dir(project_root()).args(["build", "--bins", "--quiet"]);
+        for p in ["heliwind", "heliwind-sensor-bridge", "heliwind-notch-filter", "heliwind-estimator", "heliwind-wind-stats", "heliwind-logger"] {
+            cmd.args(["-p", p]);
+        }
+        if bin_dir().ends_with("release") {
+            cmd.arg("--release");
+        }
+        let status = cmd.status().expect("cannot run cargo to build the service binaries");
+        assert!(status.success(), "building the service binaries failed");
+    });
     bin_dir().join(name)
 }
 
