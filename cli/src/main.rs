@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands;
+mod pipeline;
 
 /// heliwind: wind and turbulence estimation for unmanned helicopters.
 #[derive(Debug, Parser)]

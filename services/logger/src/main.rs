@@ -154,6 +154,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     for tap in &taps {
         tap.drain(&mut log)?;
     }
+    health.publish(&counters, mono_ns())?;
     health.stopping();
     let file = log.current_path().display().to_string();
     let written = log.finish().with_context(|| format!("finishing {file}"))?;

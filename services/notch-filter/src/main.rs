@@ -38,39 +38,57 @@ fn run(args: Args) -> anyhow::Result<()> {
     let vehicle = Vehicle::load_or_default(args.vehicle.as_deref())?;
     let mut stage = NotchStage::new(&config, &vehicle)?;
 
-    let ctx = Context::new("notch-filter", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ctx = Context::new(
+        "notch-filter",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
     let raw = ctx.subscriber(topics::SENSORS_IMU, true)?;
     let rotor = ctx.subscriber(topics::SENSORS_ROTOR, true)?;
     let filtered = ctx.publisher(topics::FILTERED_IMU)?;
     let progress = ctx.publisher(topics::PROGRESS_NOTCH_FILTER)?;
     let mut health = HealthReporter::new(&ctx)?;
-    let listeners: Vec<_> = [raw.listener(), rotor.listener()].into_iter().flatten().collect();
+    let listeners: Vec<_> = [raw.listener(), rotor.listener()]
+        .into_iter()
+        .flatten()
+        .collect();
     let mut counters = HealthCounters::default();
 
-    ipc::event_loop(&listeners, HealthReporter::tick_period(), |wake| -> anyhow::Result<Flow> {
-        while let Some(r) = rotor.receive()? {
-            stage.on_rotor(&r);
-        }
-        let mut last = None;
-        while let Some(imu) = raw.receive()? {
-            filtered.publish(stage.process(&imu))?;
-            counters.latency_from(imu.ingest_ns);
-            last = Some(imu);
-        }
-        if let Some(imu) = last {
-            counters.t_ns = imu.t_ns;
-            progress.publish(Progress { t_ns: imu.t_ns, ingest_ns: imu.ingest_ns, processed: raw.received(), ..Default::default() })?;
-        }
-        let c = stage.counters();
-        counters.received = raw.received() + rotor.received();
-        counters.published = filtered.published();
-        counters.dropped = raw.dropped() + rotor.dropped();
-        counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
-        if wake == Wake::Tick {
-            health.tick(&counters)?;
-        }
-        Ok(Flow::Continue)
-    })?;
+    ipc::event_loop(
+        &listeners,
+        HealthReporter::tick_period(),
+        |wake| -> anyhow::Result<Flow> {
+            while let Some(r) = rotor.receive()? {
+                stage.on_rotor(&r);
+            }
+            let mut last = None;
+            while let Some(imu) = raw.receive()? {
+                filtered.publish(stage.process(&imu))?;
+                counters.latency_from(imu.ingest_ns);
+                last = Some(imu);
+            }
+            if let Some(imu) = last {
+                counters.t_ns = imu.t_ns;
+                progress.publish(Progress {
+                    t_ns: imu.t_ns,
+                    ingest_ns: imu.ingest_ns,
+                    processed: raw.received(),
+                    ..Default::default()
+                })?;
+            }
+            let c = stage.counters();
+            counters.received = raw.received() + rotor.received();
+            counters.published = filtered.published();
+            counters.dropped = raw.dropped() + rotor.dropped();
+            counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
+            if wake == Wake::Tick {
+                health.tick(&counters)?;
+            }
+            Ok(Flow::Continue)
+        },
+    )?;
+    // A last health sample, so that the log holds the final counters.
+    health.publish(&counters, ipc::mono_ns())?;
     health.stopping();
     Ok(())
 }

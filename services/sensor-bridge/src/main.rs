@@ -50,6 +50,10 @@ struct Args {
     /// Position of the INS velocity reference point relative to the CG, body FRD, m.
     #[arg(long, value_delimiter = ',', num_args = 3, default_value = "0,0,0")]
     ins_offset_m: Vec<f64>,
+    /// Live mode under a supervisor: the capture started at this host CLOCK_MONOTONIC instant
+    /// (ns); a restarted bridge skips what is already past instead of starting over.
+    #[arg(long, requires = "rate")]
+    follow_clock: Option<u64>,
     /// Write the run summary (JSON) here instead of stdout.
     #[arg(long)]
     summary: Option<PathBuf>,
@@ -119,6 +123,7 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     ipc::signals::install().context("installing the signal handler")?;
+    let pace_on: Vec<String> = args.pace_on.iter().filter(|s| !s.is_empty()).cloned().collect();
     let file = args.capture.display().to_string();
     let capture = read_capture(&args.capture)?;
     let offset: [f64; 3] = args
@@ -135,17 +140,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     let ctx = Context::new("sensor-bridge", &args.service.namespace, args.service.iox2_config.as_deref())?;
     let ports = Ports::open(&ctx)?;
     let mut progress: Vec<Subscriber<Progress>> = Vec::new();
-    for name in &args.pace_on {
+    for name in &pace_on {
         let topic = topics::progress_topic(name)
             .ok_or_else(|| BadInput(format!("--pace-on: `{name}` is not a consumer service")))?;
         progress.push(ctx.subscriber(topic, true)?);
     }
     let mut health = HealthReporter::new(&ctx)?;
-    wait_for_consumers(&args, &ports, &progress)?;
+    wait_for_consumers(&args, &pace_on, &ports, &progress)?;
 
     let started = Instant::now();
     let mut window = AckWindow::new(
-        &args.pace_on.iter().map(String::as_str).collect::<Vec<_>>(),
+        &pace_on.iter().map(String::as_str).collect::<Vec<_>>(),
         args.window_ms * 1_000_000,
         args.stall_ms * 1_000_000,
         mono_ns(),
@@ -157,7 +162,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     let published = if args.max {
         publish_paced(&stream, &ports, &progress, &mut window, &mut health, &mut counters)?
     } else {
-        publish_timed(&stream, &ports, &progress, &mut window, &mut health, &mut counters, args.rate.unwrap_or(1.0))?
+        let rate = args.rate.unwrap_or(1.0);
+        publish_timed(&stream, &ports, &progress, &mut window, &mut health, &mut counters, rate, args.follow_clock)?
     };
     health.publish(&counters, mono_ns())?;
     health.stopping();
@@ -184,18 +190,23 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 /// Waits until every raw topic has the subscribers the paced consumers open, and every paced
 /// consumer's acknowledgement publisher exists: then no first sample can be missed.
-fn wait_for_consumers(args: &Args, ports: &Ports, progress: &[Subscriber<Progress>]) -> anyhow::Result<()> {
+fn wait_for_consumers(
+    args: &Args,
+    pace_on: &[String],
+    ports: &Ports,
+    progress: &[Subscriber<Progress>],
+) -> anyhow::Result<()> {
     let deadline = Instant::now() + Duration::from_secs_f64(args.connect_timeout_s);
     loop {
         let mut missing = Vec::new();
         for (topic, subscribers) in ports.subscribers() {
             let spec = topics::spec(topic).map(|s| s.subscribers).unwrap_or(&[]);
-            let needed = spec.iter().filter(|s| args.pace_on.iter().any(|p| p == *s)).count();
+            let needed = spec.iter().filter(|s| pace_on.iter().any(|p| p == *s)).count();
             if subscribers < needed {
                 missing.push(format!("{topic} has {subscribers} of {needed} subscribers"));
             }
         }
-        for (name, p) in args.pace_on.iter().zip(progress) {
+        for (name, p) in pace_on.iter().zip(progress) {
             if p.publishers() == 0 {
                 missing.push(format!("{name} is not up"));
             }
@@ -281,15 +292,22 @@ fn publish_timed(
     health: &mut HealthReporter,
     counters: &mut HealthCounters,
     rate: f64,
+    follow_clock: Option<u64>,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
     if !(rate.is_finite() && rate > 0.0) {
         bail!(BadInput(format!("--rate must be a positive number, got {rate}")));
     }
     let first_t = stream.samples[0].message.t_ns();
-    let start = mono_ns();
+    let start = follow_clock.unwrap_or_else(mono_ns);
     let mut published = BTreeMap::new();
+    let mut skipped = 0u64;
     for sample in &stream.samples {
         let due = due_at(sample.message.t_ns(), first_t, start, rate);
+        // Following a supervisor's clock after a restart: what is already past is skipped.
+        if follow_clock.is_some() && mono_ns() > due.saturating_add(200_000_000) {
+            skipped += 1;
+            continue;
+        }
         loop {
             if ipc::signals::stop_requested() {
                 return Ok(published);
@@ -306,6 +324,9 @@ fn publish_timed(
         count(&mut published, sample);
         counters.t_ns = sample.message.t_ns();
         counters.published += 1;
+    }
+    if skipped > 0 {
+        tracing::info!(skipped, "skipped the samples that were already past (restart)");
     }
     // Let the consumers finish what they have.
     let last_t = stream.last_imu_t_ns.unwrap_or(first_t);

@@ -70,6 +70,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         Ok(Flow::Continue)
     })?;
+    // A last health sample, so that the log holds the final counters.
+    health.publish(&counters, ipc::mono_ns())?;
     health.stopping();
     Ok(())
 }

@@ -1,0 +1,483 @@
+//! The whole service set as separate processes: `replay` and `demo` start the five services in a
+//! private namespace, wait until every port is connected (sensor-bridge does that before its
+//! first sample), run the capture, wait until the last sample has been processed and logged,
+//! stop the services and summarise.
+//!
+//! `run` is the live service set under a small supervisor that restarts a crashed service with
+//! exponential backoff and says why it died.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, bail};
+use heliwind_shared::capture::{Capture, read_capture};
+use heliwind_shared::cli::BadInput;
+use heliwind_shared::ipc::{self, Context};
+use heliwind_shared::messages::Health;
+use heliwind_shared::topics;
+
+use crate::service_binary;
+
+/// How sensor-bridge paces the capture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pacing {
+    /// As fast as the pipeline absorbs it, paced by acknowledgement.
+    Max,
+    /// At this multiple of real time.
+    Rate(f64),
+}
+
+/// What to replay, and how.
+#[derive(Debug, Clone)]
+pub struct ReplayPlan {
+    /// The capture.
+    pub capture: PathBuf,
+    /// Vehicle-model file for notch-filter and estimator (built-in default when absent).
+    pub vehicle: Option<PathBuf>,
+    /// Pipeline configuration (one TOML with a table per service).
+    pub config: Option<PathBuf>,
+    /// The log to write.
+    pub out: PathBuf,
+    /// Pacing.
+    pub pacing: Pacing,
+    /// Show a progress bar and the live wind report.
+    pub progress: bool,
+}
+
+/// What a replay produced.
+#[derive(Debug, Clone)]
+pub struct ReplayOutcome {
+    /// sensor-bridge's own summary (published and rejected counts, stalls, wall time).
+    pub bridge: serde_json::Value,
+    /// The log, read back.
+    pub log: Capture,
+    /// Host seconds from the first to the last sample.
+    pub wall_s: f64,
+}
+
+/// The services in the order they are started (consumers first) and stopped (logger last).
+const CONSUMERS: [&str; 4] = ["logger", "wind-stats", "estimator", "notch-filter"];
+
+/// Children killed (by pid) if the orchestration fails half-way.
+struct Services {
+    children: Vec<(String, Child)>,
+}
+
+impl Services {
+    fn start(&mut self, service: &str, args: &[String]) -> anyhow::Result<()> {
+        let binary = service_binary(service);
+        let child = Command::new(&binary)
+            .args(args)
+            .stdin(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {}", binary.display()))?;
+        self.children.push((service.to_owned(), child));
+        Ok(())
+    }
+
+    fn get(&mut self, service: &str) -> Option<&mut Child> {
+        self.children
+            .iter_mut()
+            .find(|(s, _)| s == service)
+            .map(|(_, c)| c)
+    }
+
+    /// Sends SIGTERM and waits up to `timeout`; SIGKILL after that.
+    fn stop(&mut self, service: &str, timeout: Duration) -> Option<ExitStatus> {
+        let child = self.get(service)?;
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        signal(child, libc::SIGTERM);
+        wait_timeout(child, timeout).or_else(|| {
+            tracing::warn!(service, "did not stop on SIGTERM: killing it");
+            let _ = child.kill();
+            child.wait().ok()
+        })
+    }
+
+    fn any_died(&mut self) -> Option<(String, ExitStatus)> {
+        for (name, child) in &mut self.children {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Some((name.clone(), status));
+            }
+        }
+        None
+    }
+}
+
+impl Drop for Services {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.children {
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+            }
+            let _ = child.wait();
+        }
+    }
+}
+
+fn signal(child: &Child, signal: i32) {
+    // SAFETY: kill(2) on the pid of a child we own and have not reaped.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, signal);
+    }
+}
+
+fn wait_timeout(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    None
+}
+
+/// Splits a pipeline configuration into one file per service (in `dir`); returns the
+/// `--config` argument of each service that has a table.
+fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, PathBuf>> {
+    let file = config.display().to_string();
+    let text = std::fs::read_to_string(config).with_context(|| format!("reading {file}"))?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| BadInput(format!("{file}: {}", e.message())))?;
+    let mut out = BTreeMap::new();
+    for (key, value) in table {
+        if !["notch-filter", "estimator", "wind-stats"].contains(&key.as_str()) {
+            bail!(BadInput(format!(
+                "{file}: key `{key}`: unknown table (expected notch-filter, estimator, wind-stats)"
+            )));
+        }
+        let toml::Value::Table(t) = value else {
+            bail!(BadInput(format!("{file}: key `{key}`: must be a table")));
+        };
+        let path = dir.join(format!("{key}.toml"));
+        std::fs::write(&path, toml::to_string(&t).context("encoding a service config")?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        out.insert(key, path);
+    }
+    Ok(out)
+}
+
+/// Runs the whole pipeline on a capture.
+pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
+    ipc::signals::install().context("installing the signal handler")?;
+    // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
+    let capture = read_capture(&plan.capture)?;
+    capture.require_raw_inputs(&plan.capture.display().to_string())?;
+    let first_t = capture.records.iter().map(|r| r.log_time).min().unwrap_or(0);
+    let last_t = capture.records.iter().map(|r| r.log_time).max().unwrap_or(0);
+    drop(capture);
+
+    let namespace = format!("hwr{}", std::process::id());
+    let work = tempfile::tempdir().context("creating a working directory")?;
+    let configs = match &plan.config {
+        Some(c) => split_config(c, work.path())?,
+        None => BTreeMap::new(),
+    };
+    let summary_path = work.path().join("bridge-summary.json");
+    let common = |service: &str| -> Vec<String> {
+        let mut a = vec!["--namespace".into(), namespace.clone(), "--log".into(), "warn".into()];
+        if let Some(c) = configs.get(service) {
+            a.extend(["--config".into(), c.display().to_string()]);
+        }
+        if let (Some(v), true) = (&plan.vehicle, ["notch-filter", "estimator"].contains(&service)) {
+            a.extend(["--vehicle".into(), v.display().to_string()]);
+        }
+        a
+    };
+    let mut services = Services {
+        children: Vec::new(),
+    };
+    for service in CONSUMERS {
+        let mut args = common(service);
+        if service == "logger" {
+            args.extend(["--out".into(), plan.out.display().to_string()]);
+        }
+        services.start(service, &args)?;
+    }
+    let mut bridge_args = common("sensor-bridge");
+    bridge_args.extend([
+        "--capture".into(),
+        plan.capture.display().to_string(),
+        "--summary".into(),
+        summary_path.display().to_string(),
+    ]);
+    match plan.pacing {
+        Pacing::Max => bridge_args.push("--max".into()),
+        Pacing::Rate(r) => bridge_args.extend(["--rate".into(), r.to_string()]),
+    }
+    services.start("sensor-bridge", &bridge_args)?;
+
+    let started = Instant::now();
+    let monitor = Context::new("replay-monitor", &namespace, None)?;
+    let progress = monitor.subscriber(topics::PROGRESS_LOGGER, false)?;
+    let report = monitor.subscriber(topics::WIND_REPORT, false)?;
+    let bar = plan.progress.then(|| {
+        let bar = indicatif::ProgressBar::new(((last_t - first_t) / 1_000_000_000).max(1));
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} s  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let bridge_status = loop {
+        if ipc::signals::stop_requested() {
+            bail!("interrupted");
+        }
+        if let Some(child) = services.get("sensor-bridge")
+            && let Ok(Some(status)) = child.try_wait()
+        {
+            break status;
+        }
+        if let Some((name, status)) = services.any_died() {
+            bail!("{name} exited early ({status}) during the replay");
+        }
+        let mut reached = None;
+        while let Ok(Some(p)) = progress.receive() {
+            reached = Some(p.t_ns);
+        }
+        let mut wind = None;
+        while let Ok(Some(r)) = report.receive() {
+            wind = Some(r);
+        }
+        if let Some(bar) = &bar {
+            if let Some(t) = reached {
+                bar.set_position(t.saturating_sub(first_t) / 1_000_000_000);
+            }
+            if let Some(r) = wind {
+                bar.set_message(format!(
+                    "wind {:.1} kt from {:03.0}°, σw {:.2} m/s",
+                    r.speed_kt, r.direction_from_deg, r.turbulence_std_wind_mps[2]
+                ));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let wall_s = started.elapsed().as_secs_f64();
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    if !bridge_status.success() {
+        // sensor-bridge already said why (bad capture: status 2).
+        for service in CONSUMERS.iter().rev() {
+            services.stop(service, Duration::from_secs(2));
+        }
+        if bridge_status.code() == Some(2) {
+            bail!(BadInput(format!("sensor-bridge rejected {}", plan.capture.display())));
+        }
+        bail!("sensor-bridge failed ({bridge_status})");
+    }
+    // Everything is processed and logged (sensor-bridge waited for the acknowledgements):
+    // stop the processing services, then the logger, so that their last health is logged.
+    for service in ["notch-filter", "estimator", "wind-stats", "logger"] {
+        match services.stop(service, Duration::from_secs(5)) {
+            Some(status) if status.success() => {}
+            Some(status) => tracing::warn!(service, %status, "exited with a failure"),
+            None => tracing::warn!(service, "could not be stopped"),
+        }
+    }
+    let bridge: serde_json::Value = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    let log = read_capture(&plan.out)
+        .with_context(|| format!("reading back the log {}", plan.out.display()))?;
+    Ok(ReplayOutcome { bridge, log, wall_s })
+}
+
+/// Prints the replay summary: messages per topic, drops, rejections, latency.
+pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
+    let log = &outcome.log;
+    let counts = log.counts();
+    let vehicle_s = outcome.bridge["vehicle_s"].as_f64().unwrap_or(0.0);
+    println!("heliwind replay: {} → {}", plan.capture.display(), plan.out.display());
+    println!(
+        "  {:.1} s of flight in {:.1} s ({:.1}× real time)",
+        vehicle_s,
+        outcome.wall_s,
+        vehicle_s / outcome.wall_s.max(1e-9)
+    );
+    println!("  messages per topic in the log:");
+    for (topic, n) in &counts {
+        println!("    {topic:<28} {n:>8}");
+    }
+    let rejected = &outcome.bridge["rejected"];
+    println!(
+        "  rejected by sensor-bridge: {}{}",
+        outcome.bridge["rejected_total"],
+        if rejected.as_object().is_some_and(|o| !o.is_empty()) {
+            format!(" {rejected}")
+        } else {
+            String::new()
+        }
+    );
+    let mut last_health: BTreeMap<&str, Health> = BTreeMap::new();
+    for r in &log.records {
+        if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
+            last_health.insert(r.topic.as_str(), h);
+        }
+    }
+    println!("  per service (last health): received / dropped / rejected / max latency");
+    for (topic, h) in &last_health {
+        println!(
+            "    {:<24} {:>8} / {:>4} / {:>4} / {:>8.3} ms",
+            topic.trim_start_matches("/health/"),
+            h.received,
+            h.dropped,
+            h.rejected,
+            h.max_latency_ns as f64 * 1e-6
+        );
+    }
+    let mut latencies: Vec<u64> = log
+        .records
+        .iter()
+        .filter(|r| r.topic == topics::ESTIMATE_WIND.name())
+        .filter_map(|r| match r.message {
+            heliwind_shared::capture::AnyMessage::WindEstimate(e) if e.ingest_ns > 0 => {
+                Some(r.publish_time.saturating_sub(e.ingest_ns))
+            }
+            _ => None,
+        })
+        .collect();
+    if !latencies.is_empty() {
+        latencies.sort_unstable();
+        let q = |p: f64| latencies[((latencies.len() - 1) as f64 * p) as usize] as f64 * 1e-6;
+        println!(
+            "  latency IMU ingest → estimate at the logger: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            q(0.5),
+            q(0.99),
+            q(1.0)
+        );
+    }
+}
+
+/// What `heliwind run` supervises.
+#[derive(Debug, Clone)]
+pub struct LivePlan {
+    /// Pipeline configuration (a table per service).
+    pub config: Option<PathBuf>,
+    /// Namespace of the live pipeline.
+    pub namespace: String,
+    /// sensor-bridge's source: a capture played at real time (looping is not done).
+    pub capture: PathBuf,
+    /// The log.
+    pub out: PathBuf,
+    /// Vehicle-model file.
+    pub vehicle: Option<PathBuf>,
+}
+
+/// `heliwind run`: the live service set under a supervisor that restarts a service that died,
+/// with backoff (0.1 s doubling to 10 s; reset after a minute of good running), and says why.
+/// sensor-bridge follows the supervisor's clock, so a restarted bridge continues where the
+/// flight is now instead of starting the capture again.
+pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
+    ipc::signals::install().context("installing the signal handler")?;
+    let work = tempfile::tempdir().context("creating a working directory")?;
+    let configs = match &plan.config {
+        Some(c) => split_config(c, work.path())?,
+        None => BTreeMap::new(),
+    };
+    let epoch = ipc::mono_ns().to_string();
+    struct Supervised {
+        name: &'static str,
+        args: Vec<String>,
+        child: Option<Child>,
+        restarts: u32,
+        next_start: Instant,
+        started_at: Instant,
+    }
+    let args_of = |name: &'static str| -> Vec<String> {
+        let mut a = vec!["--namespace".to_string(), plan.namespace.clone()];
+        if let Some(c) = configs.get(name) {
+            a.extend(["--config".into(), c.display().to_string()]);
+        }
+        if let (Some(v), true) = (&plan.vehicle, ["notch-filter", "estimator"].contains(&name)) {
+            a.extend(["--vehicle".into(), v.display().to_string()]);
+        }
+        match name {
+            "logger" => a.extend(["--out".into(), plan.out.display().to_string()]),
+            "sensor-bridge" => a.extend([
+                "--capture".into(),
+                plan.capture.display().to_string(),
+                "--rate".into(),
+                "1".into(),
+                "--follow-clock".into(),
+                epoch.clone(),
+                "--pace-on".into(),
+                String::new(),
+            ]),
+            _ => {}
+        }
+        a
+    };
+    let mut set: Vec<Supervised> = ["logger", "wind-stats", "estimator", "notch-filter", "sensor-bridge"]
+        .into_iter()
+        .map(|name| Supervised {
+            name,
+            args: args_of(name),
+            child: None,
+            restarts: 0,
+            next_start: Instant::now(),
+            started_at: Instant::now(),
+        })
+        .collect();
+    tracing::info!(namespace = %plan.namespace, "supervising the live service set (Ctrl-C stops)");
+    while !ipc::signals::stop_requested() {
+        for s in &mut set {
+            if let Some(child) = &mut s.child
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                if s.name == "sensor-bridge" && status.success() {
+                    tracing::info!("sensor-bridge reached the end of its capture");
+                    s.child = None;
+                    s.next_start = Instant::now() + Duration::from_secs(u64::MAX / 4);
+                    continue;
+                }
+                if s.started_at.elapsed() > Duration::from_secs(60) {
+                    s.restarts = 0;
+                }
+                let backoff = Duration::from_millis(100 * (1u64 << s.restarts.min(7)))
+                    .min(Duration::from_secs(10));
+                tracing::warn!(service = s.name, %status, ?backoff, "service died; restarting it");
+                s.restarts += 1;
+                s.child = None;
+                s.next_start = Instant::now() + backoff;
+            }
+            if s.child.is_none() && Instant::now() >= s.next_start {
+                let mut cmd = Command::new(service_binary(s.name));
+                cmd.args(&s.args).stdin(Stdio::null());
+                cmd.env(ipc::RESTARTS_ENV, s.restarts.to_string());
+                match cmd.spawn() {
+                    Ok(child) => {
+                        tracing::info!(service = s.name, pid = child.id(), "started");
+                        s.child = Some(child);
+                        s.started_at = Instant::now();
+                    }
+                    Err(e) => {
+                        tracing::error!(service = s.name, "cannot start: {e}");
+                        s.next_start = Instant::now() + Duration::from_secs(5);
+                    }
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Stop in reverse order of the data flow: the source first, the logger last.
+    for s in set.iter_mut().rev() {
+        if let Some(child) = &mut s.child {
+            signal(child, libc::SIGTERM);
+            if wait_timeout(child, Duration::from_secs(3)).is_none() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+    Ok(())
+}
