@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, bail};
 use heliwind_shared::cli::BadInput;
-use heliwind_shared::vehicle::Vehicle;
+use heliwind_shared::vehicle::{DEFAULT_VEHICLE_TOML, Vehicle};
 
 use crate::pipeline::{self, LivePlan, Pacing, ReplayPlan};
 
@@ -104,8 +104,68 @@ pub struct VibeArgs {
     pub out: PathBuf,
 }
 
-pub fn demo(_a: DemoArgs) -> anyhow::Result<()> {
-    bail!("`heliwind demo` is not built yet")
+/// The vehicle file of a flight whose mass is `ratio` × the base mass: the default vehicle with
+/// its `current_kg` set, as a flight-test engineer enters the take-off weight.
+fn vehicle_with_mass_ratio(ratio: f64) -> anyhow::Result<(String, Vehicle)> {
+    let base = Vehicle::default_r50()?;
+    let current = base.mass.base_kg * ratio;
+    let key = format!("current_kg = {:.1}", base.mass.current_kg);
+    let text = DEFAULT_VEHICLE_TOML.replacen(&key, &format!("current_kg = {current:.3}"), 1);
+    let vehicle = Vehicle::from_toml_str(&text, "demo vehicle")?;
+    if (vehicle.mass.current_kg - current).abs() > 1e-6 {
+        bail!("the built-in vehicle file has no `{key}` line to set the flight's mass");
+    }
+    Ok((text, vehicle))
+}
+
+pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
+    const SCENARIO: &str = "paper-closed";
+    const SEED: u64 = 1;
+    let scenario = heliwind_sim::Scenario::by_name(SCENARIO)
+        .ok_or_else(|| anyhow::anyhow!("the built-in scenario `{SCENARIO}` is missing"))?;
+    let stem = a.out.file_stem().and_then(|s| s.to_str()).unwrap_or("heliwind-demo").to_owned();
+    let capture = a.out.with_file_name(format!("{stem}.capture.mcap"));
+    let vehicle_path = a.out.with_file_name(format!("{stem}.vehicle.toml"));
+    let report_dir = a.out.with_file_name(format!("{stem}-report"));
+
+    println!("heliwind demo: the paper's hover test, simulated, through the five services");
+    let ratio = scenario.truth.mass_ratio.unwrap_or(1.0);
+    let (vehicle_text, vehicle) = vehicle_with_mass_ratio(ratio)?;
+    std::fs::write(&vehicle_path, &vehicle_text)
+        .with_context(|| format!("writing {}", vehicle_path.display()))?;
+    println!(
+        "  vehicle: {} at {:.0} kg take-off mass (model identified at {:.0} kg) → {}",
+        vehicle.name,
+        vehicle.mass.current_kg,
+        vehicle.mass.base_kg,
+        vehicle_path.display()
+    );
+    let sim_vehicle = Vehicle::default_r50()?;
+    let summary = heliwind_sim::write_capture(&scenario, &sim_vehicle, SEED, scenario.duration_s, &capture)
+        .with_context(|| format!("simulating `{SCENARIO}` into {}", capture.display()))?;
+    println!(
+        "  simulated `{SCENARIO}` (seed {SEED}): {:.0} s, {} messages → {}",
+        scenario.duration_s,
+        summary.messages.values().sum::<u64>(),
+        capture.display()
+    );
+    let plan = ReplayPlan {
+        capture: capture.clone(),
+        vehicle: Some(vehicle_path),
+        config: None,
+        out: a.out.clone(),
+        pacing: Pacing::Max,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    let outcome = pipeline::replay(&plan)?;
+    pipeline::print_summary(&plan, &outcome);
+    let report = heliwind_report::run_report(&a.out, &report_dir, heliwind_report::ReferenceChoice::Auto)
+        .with_context(|| format!("reporting on {}", a.out.display()))?;
+    println!("  accuracy against truth ({}):", report_dir.display());
+    for line in report.headline() {
+        println!("    {line}");
+    }
+    Ok(())
 }
 pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     let out = a.out.unwrap_or_else(|| {
@@ -164,8 +224,27 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
-pub fn report(_a: ReportArgs) -> anyhow::Result<()> {
-    bail!("`heliwind report` is not built yet")
+/// A report error caused by the input (an unreadable log, a missing topic) is the user's: exit 2.
+fn report_error(e: heliwind_report::ReportError) -> anyhow::Error {
+    match e {
+        heliwind_report::ReportError::Capture(_) | heliwind_report::ReportError::Analysis(_) => {
+            BadInput(e.to_string()).into()
+        }
+        other => other.into(),
+    }
+}
+
+pub fn report(a: ReportArgs) -> anyhow::Result<()> {
+    let reference = match a.reference.as_deref() {
+        None => heliwind_report::ReferenceChoice::Auto,
+        Some(r) => r.parse().map_err(BadInput)?,
+    };
+    let summary = heliwind_report::run_report(&a.log, &a.out, reference).map_err(report_error)?;
+    for line in summary.headline() {
+        println!("{line}");
+    }
+    println!("report: {}", a.out.join("report.md").display());
+    Ok(())
 }
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
     pipeline::supervise(&LivePlan {
@@ -176,6 +255,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         vehicle: a.vehicle,
     })
 }
-pub fn vibe(_a: VibeArgs) -> anyhow::Result<()> {
-    bail!("`heliwind vibe` is not built yet")
+pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
+    let summary = heliwind_report::run_vibe(&a.capture, &a.out).map_err(report_error)?;
+    for line in summary.headline() {
+        println!("{line}");
+    }
+    Ok(())
 }
