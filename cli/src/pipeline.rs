@@ -196,7 +196,7 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     for service in CONSUMERS {
         let mut args = common(service);
         if service == "logger" {
-            args.extend(["--out".into(), plan.out.display().to_string()]);
+            args.extend(["--out".into(), plan.out.display().to_string(), "--overwrite".into()]);
         }
         services.start(service, &args)?;
     }

@@ -83,6 +83,8 @@ macro_rules! any_message {
         /// A decoded message of any contract type.
         #[derive(Debug, Clone, Copy, PartialEq)]
         #[allow(missing_docs)]
+        // The variants are the payloads themselves, copied by value on purpose: no boxing.
+        #[allow(clippy::large_enum_variant)]
         pub enum AnyMessage { $($variant($variant)),* }
 
         impl AnyMessage {

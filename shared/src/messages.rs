@@ -100,7 +100,7 @@ pub trait Message:
     /// The JSON Schema (draft 2020-12) of this type, generated from the type.
     fn schema_json() -> serde_json::Value {
         let mut schema = serde_json::to_value(schemars::schema_for!(Self))
-            .unwrap_or_else(|_| serde_json::Value::Null);
+            .unwrap_or(serde_json::Value::Null);
         if let Some(object) = schema.as_object_mut() {
             object.insert("title".into(), Self::SCHEMA_NAME.into());
         }

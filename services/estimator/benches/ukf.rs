@@ -35,7 +35,14 @@ impl MeasurementModel<N, M> for FirstRows {
 fn bench(c: &mut Criterion) {
     for (name, set) in [
         ("julier", SigmaSet::default()),
-        ("merwe", SigmaSet::MerweScaled { alpha: 0.5, beta: 2.0, kappa: 0.0 }),
+        (
+            "merwe",
+            SigmaSet::MerweScaled {
+                alpha: 0.5,
+                beta: 2.0,
+                kappa: 0.0,
+            },
+        ),
     ] {
         let config = UkfConfig {
             sigma_set: set,
@@ -56,7 +63,10 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("ukf_predict_update_n16_m13_{name}"), |b| {
             b.iter(|| {
                 ukf.predict(&Drift, &(), black_box(0.01)).expect("predict");
-                black_box(ukf.update(&FirstRows, &(), black_box(&z), &active).expect("update"))
+                black_box(
+                    ukf.update(&FirstRows, &(), black_box(&z), &active)
+                        .expect("update"),
+                )
             })
         });
     }

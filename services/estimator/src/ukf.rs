@@ -121,7 +121,6 @@ pub const fn sigma_count(n: usize) -> usize {
 /// Validated weights and spread of a sigma-point set for `N` states and `S = 2N+1` points.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SigmaPoints<const N: usize, const S: usize> {
-    set: SigmaSet,
     spread: f64,
     wm: SVector<f64, S>,
     wc: SVector<f64, S>,
@@ -135,22 +134,25 @@ impl<const N: usize, const S: usize> SigmaPoints<N, S> {
     /// let _ = SigmaPoints::<3, 6>::new(SigmaSet::default()); // 3 states need 7 points
     /// ```
     pub fn new(set: SigmaSet) -> Result<Self, UkfError> {
-        const { assert!(N > 0 && S == 2 * N + 1, "sigma-point count S must equal 2N+1") };
+        const {
+            assert!(
+                N > 0 && S == 2 * N + 1,
+                "sigma-point count S must equal 2N+1"
+            )
+        };
         let n = N as f64;
         // `c` is n+κ (Julier) or n+λ (scaled): the squared spread and the weight denominator.
         let (c, wm0, wc0) = match set {
             SigmaSet::Julier { kappa } => {
                 if !kappa.is_finite() || n + kappa <= 0.0 {
-                    return Err(UkfError::InvalidParameter("Julier needs finite kappa, n+kappa > 0"));
+                    return Err(UkfError::InvalidParameter("Julier: kappa, n+kappa > 0"));
                 }
                 (n + kappa, kappa / (n + kappa), kappa / (n + kappa))
             }
             SigmaSet::MerweScaled { alpha, beta, kappa } => {
-                if !(alpha.is_finite() && beta.is_finite() && kappa.is_finite()) {
-                    return Err(UkfError::InvalidParameter("scaled set needs finite alpha, beta, kappa"));
-                }
-                if alpha <= 0.0 || n + kappa <= 0.0 {
-                    return Err(UkfError::InvalidParameter("scaled set needs alpha > 0, n+kappa > 0"));
+                let finite = alpha.is_finite() && beta.is_finite() && kappa.is_finite();
+                if !finite || alpha <= 0.0 || n + kappa <= 0.0 {
+                    return Err(UkfError::InvalidParameter("scaled: alpha > 0, n+kappa > 0"));
                 }
                 let lambda = alpha * alpha * (n + kappa) - n;
                 let wm0 = lambda / (n + lambda);
@@ -162,15 +164,10 @@ impl<const N: usize, const S: usize> SigmaPoints<N, S> {
         wm[0] = wm0;
         wc[0] = wc0;
         let spread = c.sqrt();
-        if !(spread.is_finite() && spread > 0.0 && wm.iter().chain(wc.iter()).all(|w| w.is_finite())) {
-            return Err(UkfError::InvalidParameter("sigma-point weights are not finite"));
+        if !(spread.is_finite() && spread > 0.0) {
+            return Err(UkfError::InvalidParameter("sigma-point spread not finite"));
         }
-        Ok(Self { set, spread, wm, wc })
-    }
-
-    /// The set these weights were made from.
-    pub fn set(&self) -> SigmaSet {
-        self.set
+        Ok(Self { spread, wm, wc })
     }
 
     /// Spread `√(n+κ)` or `√(n+λ)`: the points sit at `X̂ ± spread · C_x(i)`.
@@ -237,7 +234,10 @@ pub fn guarded_cholesky<const K: usize>(
     what: &'static str,
 ) -> Result<CholeskyFactor<K>, UkfError> {
     let (chol, jitter) = guarded(a, what)?;
-    Ok(CholeskyFactor { l: chol.l(), jitter })
+    Ok(CholeskyFactor {
+        l: chol.l(),
+        jitter,
+    })
 }
 
 fn guarded<const K: usize>(
@@ -399,7 +399,10 @@ impl<const N: usize, const M: usize> Innovation<N, M> {
             return Ok(Nis::default());
         }
         let (chol, _) = guarded(&p_z, "innovation covariance P_z")?;
-        Ok(Nis { value: nu.dot(&chol.solve(&nu)), dof })
+        Ok(Nis {
+            value: nu.dot(&chol.solve(&nu)),
+            dof,
+        })
     }
 
     /// NIS of one group of rows on its own sub-block of `P_z` (e.g. attitude `6..9`), for a χ²
@@ -435,6 +438,36 @@ impl<const N: usize, const M: usize> Innovation<N, M> {
 }
 
 /// The unscented Kalman filter: `N` states, `S = 2N+1` sigma points, `M` measurement rows.
+///
+/// One step with a χ² gate on a group (here a heading that wraps, observed with its rate):
+/// ```
+/// use heliwind_estimator::ukf::*;
+/// use nalgebra::{Matrix2, Vector2};
+/// struct Turn;
+/// impl ProcessModel<2> for Turn {
+///     type Input = ();
+///     fn propagate(&self, x: &Vector2<f64>, _: &(), dt_s: f64) -> Vector2<f64> {
+///         Vector2::new(x[0] + dt_s * x[1], x[1])
+///     }
+/// }
+/// struct Compass;
+/// impl MeasurementModel<2, 2> for Compass {
+///     type Input = ();
+///     fn measure(&self, x: &Vector2<f64>, _: &()) -> Vector2<f64> { *x }
+/// }
+/// let config = UkfConfig { state_angles: index_mask([0])?, measurement_angles: index_mask([0])?,
+///                          ..UkfConfig::default() };
+/// let (p0, q, r) = (Matrix2::identity() * 0.1, Matrix2::identity() * 1e-4, Matrix2::identity() * 1e-2);
+/// let mut ukf = Ukf::<2, { sigma_count(2) }, 2>::new(&config, Vector2::new(3.1, 0.5), p0, q, r)?;
+/// let gate = chi2_quantile(1, 0.9999)?;
+/// ukf.predict(&Turn, &(), 0.1)?;
+/// let innovation = ukf.innovation(&Compass, &(), &Vector2::new(-3.1, 0.5))?;
+/// let mut active = [true, true];
+/// active[0] = innovation.group_nis([0])?.value <= gate;
+/// let nis = ukf.update_with(&innovation, &active)?;
+/// assert!(nis.dof == 2 && ukf.x()[0].abs() > 3.0);
+/// # Ok::<(), UkfError>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ukf<const N: usize, const S: usize, const M: usize> {
     points: SigmaPoints<N, S>,
@@ -594,7 +627,11 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         let z_pred = weighted_mean(&zs, &self.points.wm, &self.measurement_angles);
         let mut p_z = self.r;
         let mut p_xz = SMatrix::<f64, N, M>::zeros();
-        for ((cx, cz), &w) in chi.column_iter().zip(zs.column_iter()).zip(self.points.wc.iter()) {
+        for ((cx, cz), &w) in chi
+            .column_iter()
+            .zip(zs.column_iter())
+            .zip(self.points.wc.iter())
+        {
             let dz = residual(&cz.into_owned(), &z_pred, &self.measurement_angles);
             let dx = residual(&cx.into_owned(), &self.x, &self.state_angles);
             p_z.ger(w, &dz, &dz, 1.0);
@@ -677,7 +714,7 @@ fn checked_noise<const K: usize>(
 ) -> Result<SMatrix<f64, K, K>, UkfError> {
     finite(m, what)?;
     if m.diagonal().iter().any(|&d| d < 0.0) {
-        return Err(UkfError::InvalidParameter("noise covariance has a negative diagonal"));
+        return Err(UkfError::InvalidParameter("negative noise variance"));
     }
     Ok(symmetrised(m))
 }
@@ -691,17 +728,19 @@ fn checked_noise<const K: usize>(
 /// the gates once at construction.
 pub fn chi2_quantile(dof: usize, probability: f64) -> Result<f64, UkfError> {
     if dof == 0 || dof > 1000 {
-        return Err(UkfError::InvalidParameter("chi-square dof must be in 1..=1000"));
+        return Err(UkfError::InvalidParameter("chi-square dof in 1..=1000"));
     }
     if !(probability > 0.0 && probability < 1.0) {
-        return Err(UkfError::InvalidParameter("chi-square probability must be in (0, 1)"));
+        return Err(UkfError::InvalidParameter(
+            "chi-square probability in (0, 1)",
+        ));
     }
     let tail = 1.0 - probability;
     let mut hi = dof as f64 + 10.0;
     while chi2_survival(dof, hi) > tail {
         hi *= 2.0;
         if hi > 1e7 {
-            return Err(UkfError::InvalidParameter("chi-square probability too close to 1"));
+            return Err(UkfError::InvalidParameter("chi-square probability ≈ 1"));
         }
     }
     let mut lo = 0.0;
@@ -728,37 +767,36 @@ pub fn chi2_quantiles<const K: usize>(probability: f64) -> Result<[f64; K], UkfE
 /// `P(χ²_dof > x)` for integer dof ≥ 1.
 fn chi2_survival(dof: usize, x: f64) -> f64 {
     let h = 0.5 * x;
-    let (mut sum, mut term, first, start) = if dof.is_multiple_of(2) {
-        (0.0, 1.0, 0.0, 1)
+    if dof.is_multiple_of(2) {
+        // e^(−x/2) Σ_{j<dof/2} (x/2)^j / j!
+        let (mut sum, mut term) = (0.0, 1.0);
+        for j in 1..=dof / 2 {
+            sum += term;
+            term *= h / j as f64;
+        }
+        (-h).exp() * sum
     } else {
-        // Odd: erfc(√(x/2)) + √(2/π) e^(−x/2) Σ_{j=1}^{(dof−1)/2} x^(j−½)/(1·3···(2j−1)).
-        (0.0, x.sqrt() * (2.0 / PI).sqrt(), erfc(h.sqrt()), 2)
-    };
-    let terms = if dof.is_multiple_of(2) { dof / 2 } else { (dof - 1) / 2 };
-    for j in 0..terms {
-        sum += term;
-        term *= if dof.is_multiple_of(2) { h / (j + start) as f64 } else { x / (2 * (j + start) - 1) as f64 };
+        // erfc(√(x/2)) + √(2/π) e^(−x/2) Σ_{j=1}^{(dof−1)/2} x^(j−½) / (1·3···(2j−1))
+        let (mut sum, mut term) = (0.0, (2.0 * x / PI).sqrt());
+        for j in 1..=(dof - 1) / 2 {
+            sum += term;
+            term *= x / (2 * j + 1) as f64;
+        }
+        erfc(h.sqrt()) + (-h).exp() * sum
     }
-    first + (-h).exp() * sum
 }
+
+#[rustfmt::skip]
+const ERFC_CHEBYSHEV: [f64; 10] = [
+    -1.265_512_23, 1.000_023_68, 0.374_091_96, 0.096_784_18, -0.186_288_06,
+    0.278_868_07, -1.135_203_98, 1.488_515_87, -0.822_152_23, 0.170_872_77,
+];
 
 /// Complementary error function, relative error < 1.2e-7 (Numerical Recipes' `erfcc`).
 fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = [
-        -1.265_512_23,
-        1.000_023_68,
-        0.374_091_96,
-        0.096_784_18,
-        -0.186_288_06,
-        0.278_868_07,
-        -1.135_203_98,
-        1.488_515_87,
-        -0.822_152_23,
-        0.170_872_77,
-    ];
-    let series = poly.iter().rev().fold(0.0, |acc, c| c + t * acc);
+    let series = ERFC_CHEBYSHEV.iter().rev().fold(0.0, |acc, c| c + t * acc);
     let ans = t * (-z * z + series).exp();
     if x >= 0.0 { ans } else { 2.0 - ans }
 }

@@ -35,6 +35,10 @@ struct Args {
     /// Start a new file after this many minutes (0: never).
     #[arg(long, default_value_t = 0.0)]
     rotate_min: f64,
+    /// Overwrite `--out` if it exists (replays); by default a restarted logger continues in the
+    /// next free numbered file and never destroys the previous log.
+    #[arg(long)]
+    overwrite: bool,
     /// fsync after every flush (survives a power cut of the host, costs I/O).
     #[arg(long)]
     fsync: bool,
@@ -116,8 +120,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         rotate_ns: (args.rotate_min.max(0.0) * 60e9) as u64,
         fsync_on_flush: args.fsync,
     };
-    let mut log = LogWriter::create(&args.out, policy, mono_ns())?;
-    tracing::info!(file = %args.out.display(), "logging");
+    let mut log = if args.overwrite {
+        LogWriter::create(&args.out, policy, mono_ns())?
+    } else {
+        LogWriter::create_new(&args.out, policy, mono_ns())?
+    };
+    tracing::info!(file = %log.current_path().display(), "logging");
 
     let mut listeners: Vec<&Listener<iox::Service>> = taps.iter().filter_map(|t| t.listener()).collect();
     listeners.extend(estimate.listener());

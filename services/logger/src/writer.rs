@@ -100,6 +100,21 @@ impl LogWriter {
         })
     }
 
+    /// Like [`LogWriter::create`], but never overwrites: when `base` exists (a logger that was
+    /// restarted), the log continues in the first free numbered file next to it.
+    pub fn create_new(base: &Path, policy: LogPolicy, now_ns: u64) -> Result<Self, CaptureError> {
+        let mut index = 0;
+        let mut path = base.to_path_buf();
+        while path.exists() {
+            index += 1;
+            path = rotated_path(base, index);
+        }
+        let mut w = LogWriter::create(&path, policy, now_ns)?;
+        w.base = base.to_path_buf();
+        w.counters.files = index + 1;
+        Ok(w)
+    }
+
     /// Writes one message received at host time `now_ns`.
     pub fn log(&mut self, topic: &str, message: &AnyMessage, now_ns: u64) {
         if self.stopped.is_some() {
@@ -270,6 +285,19 @@ mod tests {
             .map(|p| read_capture(p).unwrap().records.len())
             .sum();
         assert_eq!(total, 30);
+    }
+
+    #[test]
+    fn a_restarted_logger_never_overwrites_the_previous_log() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.mcap");
+        let mut first = LogWriter::create_new(&path, LogPolicy::default(), 0).unwrap();
+        first.log("/sensors/imu", &imu(1), 1);
+        first.finish().unwrap();
+        let second = LogWriter::create_new(&path, LogPolicy::default(), 0).unwrap();
+        assert_eq!(second.current_path(), rotated_path(&path, 1));
+        second.finish().unwrap();
+        assert_eq!(read_capture(&path).unwrap().records.len(), 1);
     }
 
     #[test]

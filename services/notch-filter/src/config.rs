@@ -2,7 +2,7 @@
 //! shipped default (`notch.toml` next to this crate's manifest).
 //!
 //! Loading goes raw → validated: serde reads the file into `Raw*` structs that
-//! mirror the TOML (unknown keys rejected), then [`validate`] checks every value
+//! mirror the TOML (unknown keys rejected), then `validate` checks every value
 //! and builds a [`NotchConfig`] whose invariants the filter relies on. Every
 //! rejection names the file (the `origin`), the key and the reason; nothing is
 //! clamped silently.
@@ -224,7 +224,7 @@ pub struct VehicleSpec {
 
 /// A validated notch-filter configuration.
 ///
-/// The fields are private so that every value has passed [`validate`]: build one
+/// The fields are private so that every value has passed validation: build one
 /// with [`from_toml_str`], [`NotchConfig::load`] or [`NotchConfig::shipped_default`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct NotchConfig {
@@ -320,7 +320,11 @@ fn positive(origin: &str, key: &str, value: f64) -> Result<f64, ConfigError> {
         ));
     }
     if value <= 0.0 {
-        return Err(ConfigError::invalid(origin, key, format!("must be > 0, got {value}")));
+        return Err(ConfigError::invalid(
+            origin,
+            key,
+            format!("must be > 0, got {value}"),
+        ));
     }
     Ok(value)
 }
@@ -399,10 +403,18 @@ fn depth(origin: &str, key: &str, depth_db: Option<f64>) -> Result<Option<f64>, 
 fn harmonics(origin: &str, key: &str, list: &[u32]) -> Result<Vec<u32>, ConfigError> {
     for (i, &h) in list.iter().enumerate() {
         if h == 0 {
-            return Err(ConfigError::invalid(origin, key, "harmonic 0 is DC, not a rotor line"));
+            return Err(ConfigError::invalid(
+                origin,
+                key,
+                "harmonic 0 is DC, not a rotor line",
+            ));
         }
         if list.iter().take(i).any(|&other| other == h) {
-            return Err(ConfigError::invalid(origin, key, format!("harmonic {h} is listed twice")));
+            return Err(ConfigError::invalid(
+                origin,
+                key,
+                format!("harmonic {h} is listed twice"),
+            ));
         }
     }
     Ok(list.to_vec())
@@ -434,25 +446,28 @@ fn validate(raw: RawConfig, origin: &str) -> Result<NotchConfig, ConfigError> {
     let mut notches = Vec::with_capacity(raw.notch.len());
     for (i, n) in raw.notch.iter().enumerate() {
         let prefix = format!("notch[{i}]");
-        let centre_hz =
-            below_nyquist(origin, &format!("{prefix}.centre_hz"), n.centre_hz, nyquist_hz)?;
+        let centre_hz = below_nyquist(
+            origin,
+            &format!("{prefix}.centre_hz"),
+            n.centre_hz,
+            nyquist_hz,
+        )?;
         let width = width(origin, &prefix, n.q, n.bandwidth_hz)?;
         let width_key = match width {
             Width::Q(_) => format!("{prefix}.q"),
             Width::BandwidthHz(_) => format!("{prefix}.bandwidth_hz"),
         };
-        below_nyquist(origin, &width_key, width.bandwidth_hz(centre_hz), nyquist_hz).map_err(
-            |_| {
-                ConfigError::invalid(
-                    origin,
-                    &width_key,
-                    format!(
-                        "the -3 dB bandwidth {} Hz must be below the Nyquist frequency {nyquist_hz} Hz",
-                        width.bandwidth_hz(centre_hz)
-                    ),
-                )
-            },
-        )?;
+        let bandwidth_hz = width.bandwidth_hz(centre_hz);
+        if bandwidth_hz >= nyquist_hz {
+            return Err(ConfigError::invalid(
+                origin,
+                width_key,
+                format!(
+                    "the -3 dB bandwidth {bandwidth_hz} Hz must be below the Nyquist \
+                     frequency {nyquist_hz} Hz"
+                ),
+            ));
+        }
         let depth_db = depth(origin, &format!("{prefix}.depth_db"), n.depth_db)?;
         notches.push(NotchSpec {
             centre_hz,
@@ -525,7 +540,10 @@ fn validate_vehicle(v: &RawVehicle, origin: &str) -> Result<VehicleSpec, ConfigE
                 return Err(ConfigError::invalid(
                     origin,
                     "vehicle.follow.range",
-                    format!("must be a finite number with 0 < range < 1, got {}", f.range),
+                    format!(
+                        "must be a finite number with 0 < range < 1, got {}",
+                        f.range
+                    ),
                 ));
             }
             Some(FollowSpec {

@@ -23,7 +23,7 @@
 //! (77.92 Hz), following `/sensors/rotor` within ±15 %.
 //! In the band the estimator uses, below a third of the lowest notch
 //! (< 4.72 Hz), the magnitude stays within 0.051 dB of unity. The cascade's
-//! phase lag at 2 Hz is **3.831°** (a delay of 5.3 ms); the test
+//! phase lag at 2 Hz is **3.83°** (a delay of 5.3 ms); the test
 //! `shipped_config_phase_lag_at_2_hz_is_what_the_crate_doc_says` holds this
 //! number to ±0.05°.
 //!

@@ -84,7 +84,9 @@ pub enum DesignError {
         sample_rate_hz: f64,
     },
     /// A centre or cut-off frequency outside (0, Nyquist).
-    #[error("frequency {frequency_hz} Hz is not inside (0, {nyquist_hz} Hz), the band below Nyquist")]
+    #[error(
+        "frequency {frequency_hz} Hz is not inside (0, {nyquist_hz} Hz), the band below Nyquist"
+    )]
     OutsideNyquist {
         /// The frequency (Hz).
         frequency_hz: f64,
@@ -469,7 +471,11 @@ impl Section {
                 width,
                 depth_gain,
                 ..
-            } => (centre_hz, Some(width.bandwidth_hz(centre_hz)), Some(depth_gain)),
+            } => (
+                centre_hz,
+                Some(width.bandwidth_hz(centre_hz)),
+                Some(depth_gain),
+            ),
             Design::Lowpass { cutoff_hz } => (cutoff_hz, None, None),
         };
         SectionInfo {
@@ -594,7 +600,10 @@ fn check_rotor(origin: &str, rotor: &Rotor, needs_tail: bool) -> Result<(), Conf
         return Err(ConfigError::invalid(
             origin,
             "rotor.main_rpm",
-            format!("the vehicle's main_rpm must be finite and > 0, got {}", rotor.main_rpm),
+            format!(
+                "the vehicle's main_rpm must be finite and > 0, got {}",
+                rotor.main_rpm
+            ),
         ));
     }
     if needs_tail && !(rotor.tail_gear_ratio.is_finite() && rotor.tail_gear_ratio > 0.0) {
@@ -650,7 +659,11 @@ impl NotchFilter {
             check_rotor(origin, rotor, !v.tail_harmonics.is_empty())?;
             let gain = depth_gain(v.depth_db);
             let main = v.harmonics.iter().map(|&h| {
-                (SectionKind::MainRotor { harmonic: h }, f64::from(h), "vehicle.harmonics")
+                (
+                    SectionKind::MainRotor { harmonic: h },
+                    f64::from(h),
+                    "vehicle.harmonics",
+                )
             });
             let tail = v.tail_harmonics.iter().map(|&h| {
                 (
@@ -711,9 +724,9 @@ impl NotchFilter {
         }
 
         for (i, s) in sections.iter_mut().enumerate() {
-            s.coefficients = s.coefficients_at(fs).map_err(|e| {
-                ConfigError::invalid(origin, format!("section {i}"), e.to_string())
-            })?;
+            s.coefficients = s
+                .coefficients_at(fs)
+                .map_err(|e| ConfigError::invalid(origin, format!("section {i}"), e.to_string()))?;
             s.bypassed = false;
         }
 
@@ -802,8 +815,10 @@ impl NotchFilter {
     /// - **Rate-limited**: this only sets the target; each later
     ///   [`NotchFilter::process`] moves the tuned speed towards it by at most
     ///   `max_slew_rpm_per_s / design rate` and redesigns the derived sections
-    ///   (each line keeps its multiple of 1/rev; a `q` width scales with it),
-    ///   keeping their state, so retuning adds no step to the output.
+    ///   (each line keeps its multiple of 1/rev; a `q` width scales with it).
+    ///   The state is kept, with its steady-state part at the channel's last
+    ///   output moved to the new coefficients, so retuning adds no step to a
+    ///   constant signal (gravity) and only a small transient to the vibration.
     /// - **No allocation**, no failure. Without new calls the last target holds.
     pub fn set_rotor_rpm(&mut self, rpm: f64) {
         let Some(f) = &mut self.follower else {
@@ -896,15 +911,30 @@ impl NotchFilter {
         };
         let rpm = f.applied_rpm;
         for s in &mut self.sections {
-            if matches!(
+            if !matches!(
                 s.design,
                 Design::Notch {
                     lines_per_rev: Some(_),
                     ..
                 }
             ) {
-                s.set_rotor_rpm(rpm);
-                s.redesign(self.design_rate_hz);
+                continue;
+            }
+            let old = s.coefficients;
+            s.set_rotor_rpm(rpm);
+            s.redesign(self.design_rate_hz);
+            let new = s.coefficients;
+            // The state holds the steady state of the slowly varying signal level
+            // for the old coefficients; moving that part to the new coefficients
+            // keeps a retune from kicking the output (gravity on the accelerometer
+            // would otherwise leak through as a small transient on every step).
+            for (st, ch) in s.state.iter_mut().zip(&self.channels) {
+                if !ch.needs_init {
+                    let from = old.steady_state(ch.last_output);
+                    let to = new.steady_state(ch.last_output);
+                    st.s1 += to.s1 - from.s1;
+                    st.s2 += to.s2 - from.s2;
+                }
             }
         }
     }

@@ -33,7 +33,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut stage = WindStatsStage::new(&config);
 
-    let ctx = Context::new("wind-stats", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ctx = Context::new(
+        "wind-stats",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
     let estimates = ctx.subscriber(topics::ESTIMATE_WIND, true)?;
     let primary = ctx.publisher(topics::WIND_REPORT)?;
     let windows = ctx.publisher(topics::WIND_REPORT_WINDOWS)?;
@@ -42,34 +46,43 @@ fn run(args: Args) -> anyhow::Result<()> {
     let listeners: Vec<_> = estimates.listener().into_iter().collect();
     let mut counters = HealthCounters::default();
 
-    ipc::event_loop(&listeners, HealthReporter::tick_period(), |wake| -> anyhow::Result<Flow> {
-        let mut last = None;
-        while let Some(estimate) = estimates.receive()? {
-            if let Some(round) = stage.push(&estimate) {
-                for (i, report) in round.iter().enumerate() {
-                    if i == 0 {
-                        primary.publish(*report)?;
+    ipc::event_loop(
+        &listeners,
+        HealthReporter::tick_period(),
+        |wake| -> anyhow::Result<Flow> {
+            let mut last = None;
+            while let Some(estimate) = estimates.receive()? {
+                if let Some(round) = stage.push(&estimate) {
+                    for (i, report) in round.iter().enumerate() {
+                        if i == 0 {
+                            primary.publish(*report)?;
+                        }
+                        windows.publish(*report)?;
                     }
-                    windows.publish(*report)?;
                 }
+                counters.latency_from(estimate.ingest_ns);
+                last = Some(estimate);
             }
-            counters.latency_from(estimate.ingest_ns);
-            last = Some(estimate);
-        }
-        if let Some(e) = last {
-            counters.t_ns = e.t_ns;
-            progress.publish(Progress { t_ns: e.t_ns, ingest_ns: e.ingest_ns, processed: estimates.received(), ..Default::default() })?;
-        }
-        let c = stage.counters();
-        counters.received = estimates.received();
-        counters.published = primary.published() + windows.published();
-        counters.dropped = estimates.dropped() + c.dropped();
-        counters.rejected = c.rejected();
-        if wake == Wake::Tick {
-            health.tick(&counters)?;
-        }
-        Ok(Flow::Continue)
-    })?;
+            if let Some(e) = last {
+                counters.t_ns = e.t_ns;
+                progress.publish(Progress {
+                    t_ns: e.t_ns,
+                    ingest_ns: e.ingest_ns,
+                    processed: estimates.received(),
+                    ..Default::default()
+                })?;
+            }
+            let c = stage.counters();
+            counters.received = estimates.received();
+            counters.published = primary.published() + windows.published();
+            counters.dropped = estimates.dropped() + c.dropped();
+            counters.rejected = c.rejected();
+            if wake == Wake::Tick {
+                health.tick(&counters)?;
+            }
+            Ok(Flow::Continue)
+        },
+    )?;
     // A last health sample, so that the log holds the final counters.
     health.publish(&counters, ipc::mono_ns())?;
     health.stopping();

@@ -53,11 +53,12 @@
 //! window empties, its sums are reset to exact zeros and a new `K` is taken.
 //! Weights are whole nanoseconds held in `f64`, so their sum is exact.
 
-/// A Neumaier-compensated (improved Kahan–Babuška) running sum.
+/// A compensated running sum (Neumaier's improved Kahan–Babuška scheme).
 ///
-/// The rounding error of every addition is collected in a second term, so
-/// adding a value and later subtracting the same value leaves no residue
-/// beyond the rounding of the final `sum + compensation`.
+/// The exact rounding error of every addition (Knuth's branch-free TwoSum,
+/// which gives the same error term as Neumaier's comparison) is collected in
+/// a second term, so adding a value and later subtracting the same value
+/// leaves no residue beyond the rounding of the final `sum + compensation`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CompensatedSum {
     sum: f64,
@@ -69,11 +70,9 @@ impl CompensatedSum {
     #[inline]
     pub fn add(&mut self, x: f64) {
         let t = self.sum + x;
-        if self.sum.abs() >= x.abs() {
-            self.compensation += (self.sum - t) + x;
-        } else {
-            self.compensation += (x - t) + self.sum;
-        }
+        let x_part = t - self.sum;
+        let error = (self.sum - (t - x_part)) + (x - x_part);
+        self.compensation += error;
         self.sum = t;
     }
 
@@ -268,7 +267,12 @@ impl<S: BlockSample<B>, const B: usize> MovingStats<S, B> {
         self.last_observation_ns = Some(t_ns);
 
         let mut outcome = PushOutcome::Stored;
-        let oldest_kept = self.windows.iter().map(|w| w.tail).min().unwrap_or(self.head);
+        let oldest_kept = self
+            .windows
+            .iter()
+            .map(|w| w.tail)
+            .min()
+            .unwrap_or(self.head);
         if self.head - oldest_kept >= self.capacity as u64 {
             self.evict_for_capacity();
             outcome = PushOutcome::StoredEvictingOldest;
@@ -430,7 +434,7 @@ impl<S: BlockSample<B>, const B: usize> MovingStats<S, B> {
         let start = self.now_ns.checked_sub(w.span_ns)?;
         let oldest = self.records.get(self.slot(w.tail))?;
         let interval_start = oldest.t_ns.saturating_sub(oldest.weight_ns);
-        (interval_start < start).then_some((start - interval_start, oldest))
+        (interval_start < start).then(|| (start - interval_start, oldest))
     }
 
     /// Slides every window to `t_ns`; false if `t_ns` is in the past.
@@ -508,6 +512,43 @@ mod tests {
         s.add(1.0);
         s.add(-1e16);
         assert_eq!(s.value(), 1.0);
+    }
+
+    #[test]
+    fn a_huge_transient_leaves_no_residue_once_it_has_left_the_window() {
+        // 1 s window, 100 Hz: a burst of 1e6-sized samples, then small ones.
+        // Plain running sums keep ~1e-16 of the burst's sums (1e21 for the
+        // second moments) as a residue that never leaves.
+        let mut m = MovingStats::<[f64; 3], 1>::new(&[1_000_000_000], 128, 100_000_000);
+        let mut t = 0;
+        for i in 0..5_000u64 {
+            let x = if (1_000..2_000).contains(&i) {
+                [1e6 * (1.0 + (i % 13) as f64), -3e5 * (i % 7) as f64, 7e5]
+            } else {
+                [0.5 + 0.1 * (i % 3) as f64, -0.2, 0.01 * (i % 11) as f64]
+            };
+            m.push(t, x);
+            t += 10_000_000;
+        }
+        let mo = m.moments(0).unwrap();
+        // The last 100 samples exactly (the oldest in-window one stands for its full 10 ms).
+        let xs: Vec<[f64; 3]> = (4_900..5_000u64)
+            .map(|i| [0.5 + 0.1 * (i % 3) as f64, -0.2, 0.01 * (i % 11) as f64])
+            .collect();
+        for k in 0..3 {
+            let mean = xs.iter().map(|x| x[k]).sum::<f64>() / 100.0;
+            let var = xs.iter().map(|x| (x[k] - mean).powi(2)).sum::<f64>() / 100.0;
+            assert!(
+                (mo.mean[0][k] - mean).abs() < 1e-12,
+                "{k}: {} vs {mean}",
+                mo.mean[0][k]
+            );
+            assert!(
+                (mo.covariance[0][k][k] - var).abs() < 1e-12,
+                "{k}: {} vs {var}",
+                mo.covariance[0][k][k]
+            );
+        }
     }
 
     #[test]

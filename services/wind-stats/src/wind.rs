@@ -39,8 +39,13 @@
 //!
 //! An estimate is wind when its filter is converged and was not
 //! re-initialised in that step ([`Quality::Converged`]) and its values are
-//! finite and plausible. Any other estimate is excluded: it advances time,
-//! and the interval it stands for counts as uncovered, so `fill` drops by it.
+//! finite and plausible (`|W| ≤` [`MAX_WIND_MPS`] per component). Any other
+//! estimate is excluded (not converged, re-initialising: flag 2) or rejected
+//! (bad values: flag 64): it advances time, and the interval it stands for
+//! counts as uncovered, so `fill` drops by it. An estimate earlier than the
+//! previous one is rejected without effect, unless it is earlier by more
+//! than [`TIME_RESET_NS`], which is a restart of the clock (a new capture):
+//! then all history is dropped.
 //! A re-initialisation keeps the window by default (the converged estimates
 //! before it are still valid wind history; the filter needs a while to
 //! converge again, and meanwhile the operator keeps a sustained wind, with
@@ -324,51 +329,49 @@ impl WindStatistics {
             self.events.history_start_ns = Some(t);
         }
 
-        let valid = obs
-            .wind_ned_mps
-            .iter()
-            .all(|w| w.is_finite() && w.abs() <= MAX_WIND_MPS)
-            && obs.euler_rad.iter().all(|a| a.is_finite());
-        let outcome = if !valid {
-            self.counters.rejected_invalid += 1;
-            self.events.rejected_ns = Some(t);
-            self.stats.mark(t);
-            ObserveOutcome::RejectedInvalid
-        } else {
-            match obs.quality {
-                Quality::Converged => {
-                    let sample = WindSample {
-                        wind_ned_mps: obs.wind_ned_mps,
-                        euler_rad: obs.euler_rad,
+        let outcome = match obs.quality {
+            Quality::Converged if !plausible(obs) => {
+                self.counters.rejected_invalid += 1;
+                self.events.rejected_ns = Some(t);
+                self.stats.mark(t);
+                ObserveOutcome::RejectedInvalid
+            }
+            Quality::Converged => {
+                let sample = WindSample {
+                    wind_ned_mps: obs.wind_ned_mps,
+                    euler_rad: obs.euler_rad,
+                };
+                self.counters.used += 1;
+                match self.stats.push(t, sample) {
+                    PushOutcome::StoredEvictingOldest => {
+                        self.counters.overflow_evictions += 1;
+                        self.events.overflow_ns = Some(t);
+                        ObserveOutcome::UsedEvictingOldest
+                    }
+                    _ => ObserveOutcome::Used,
+                }
+            }
+            Quality::NotConverged => {
+                self.counters.excluded_not_converged += 1;
+                self.events.excluded_ns = Some(t);
+                self.stats.mark(t);
+                ObserveOutcome::Excluded
+            }
+            Quality::Reinitialised => {
+                self.counters.excluded_reinitialised += 1;
+                if self.clear_on_reinit {
+                    // A fresh start: nothing before this step is in any window.
+                    self.stats.clear();
+                    self.events = Events {
+                        history_start_ns: Some(t),
+                        ..Events::default()
                     };
-                    self.counters.used += 1;
-                    match self.stats.push(t, sample) {
-                        PushOutcome::StoredEvictingOldest => {
-                            self.counters.overflow_evictions += 1;
-                            self.events.overflow_ns = Some(t);
-                            ObserveOutcome::UsedEvictingOldest
-                        }
-                        _ => ObserveOutcome::Used,
-                    }
+                    self.counters.clears_on_reinit += 1;
                 }
-                Quality::NotConverged => {
-                    self.counters.excluded_not_converged += 1;
-                    self.events.excluded_ns = Some(t);
-                    self.stats.mark(t);
-                    ObserveOutcome::Excluded
-                }
-                Quality::Reinitialised => {
-                    self.counters.excluded_reinitialised += 1;
-                    self.events.excluded_ns = Some(t);
-                    self.events.reinit_ns = Some(t);
-                    if self.clear_on_reinit {
-                        self.stats.clear();
-                        self.events.history_start_ns = Some(t);
-                        self.counters.clears_on_reinit += 1;
-                    }
-                    self.stats.mark(t);
-                    ObserveOutcome::Excluded
-                }
+                self.events.excluded_ns = Some(t);
+                self.events.reinit_ns = Some(t);
+                self.stats.mark(t);
+                ObserveOutcome::Excluded
             }
         };
         if reset {
@@ -485,6 +488,14 @@ fn quadratic_form(m: &[[f64; 3]; 3], u: &[f64; 3]) -> f64 {
         .zip(u)
         .map(|(row, ui)| ui * row.iter().zip(u).map(|(mij, uj)| mij * uj).sum::<f64>())
         .sum()
+}
+
+/// Finite values and a wind that can be wind.
+fn plausible(obs: &WindObservation) -> bool {
+    obs.wind_ned_mps
+        .iter()
+        .all(|w| w.is_finite() && w.abs() <= MAX_WIND_MPS)
+        && obs.euler_rad.iter().all(|a| a.is_finite())
 }
 
 /// Seconds to whole nanoseconds (at least 1).

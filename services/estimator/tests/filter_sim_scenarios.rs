@@ -1,0 +1,211 @@
+//! The estimator on the simulator's scenarios (heliwind-sim: a truth vehicle that differs from
+//! the file as a real helicopter does — 20 % heavier, ±15 % derivatives, actuator lag, a lagged
+//! gust response, sensor noise, biases, rotor vibration): the sustained-wind accuracy of the
+//! paper's test (the 60 s moving average within 0.3 kt and 4.2° RMS of truth), and sanity on
+//! every scenario. The IMU goes through the shipped notch filter, as in the pipeline.
+//!
+//! `sustained_wind_accuracy_on_every_scenario` (ignored: minutes) prints the table used to tune
+//! `estimator.toml`; `HELIWIND_TUNE_CONFIG=FILE` runs it with another configuration,
+//! `HELIWIND_TUNE_SEEDS=N` with N seeds, `HELIWIND_TUNE_SCENARIOS=a,b` on some scenarios.
+
+use heliwind_estimator::config::EstimatorConfig;
+use heliwind_estimator::stage::Stage;
+use heliwind_notch_filter::config::NotchConfig;
+use heliwind_notch_filter::stage::NotchStage;
+use heliwind_shared::messages::{WindEstimate, status};
+use heliwind_shared::vehicle::Vehicle;
+use heliwind_sim::{Sample, Scenario, simulate};
+
+const KT_MPS: f64 = 1852.0 / 3600.0;
+const WINDOW_S: f64 = 60.0;
+
+#[derive(Debug, Clone, Default)]
+struct Accuracy {
+    scenario: String,
+    seed: u64,
+    /// RMS error of the 60 s moving-average speed, kt.
+    speed_rms_kt: f64,
+    /// RMS error of the 60 s moving-average direction, degrees.
+    direction_rms_deg: f64,
+    speed_max_kt: f64,
+    direction_max_deg: f64,
+    /// Mean of the vector error of the 60 s average (N, E), m/s.
+    bias_ne_mps: [f64; 2],
+    /// RMS of the instantaneous horizontal error, m/s.
+    instantaneous_rms_mps: f64,
+    mean_truth_speed_kt: f64,
+    estimates: usize,
+    reinitialisations: u64,
+    rejected: u64,
+    non_finite_outputs: usize,
+    converged_share: f64,
+}
+
+/// Trailing means by time of a uniformly sampled (t, n, e) series at the grid instants.
+fn trailing_means(series: &[(f64, f64, f64)], grid: &[f64]) -> Vec<Option<(f64, f64)>> {
+    let mut prefix = Vec::with_capacity(series.len() + 1);
+    prefix.push((0.0, 0.0));
+    for &(_, n, e) in series {
+        let (pn, pe) = *prefix.last().unwrap();
+        prefix.push((pn + n, pe + e));
+    }
+    grid.iter()
+        .map(|&t| {
+            let lo = series.partition_point(|s| s.0 <= t - WINDOW_S);
+            let hi = series.partition_point(|s| s.0 <= t);
+            (hi > lo + 10).then(|| {
+                let k = (hi - lo) as f64;
+                ((prefix[hi].0 - prefix[lo].0) / k, (prefix[hi].1 - prefix[lo].1) / k)
+            })
+        })
+        .collect()
+}
+
+fn direction_from_deg(n: f64, e: f64) -> f64 {
+    (-e).atan2(-n).to_degrees().rem_euclid(360.0)
+}
+
+fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s: Option<f64>) -> Accuracy {
+    let mut scenario = Scenario::by_name(scenario_name).expect("scenario");
+    if std::env::var("HELIWIND_TUNE_IDEAL_SENSORS").is_ok() {
+        scenario = scenario.ideal_sensors();
+    }
+    let base = Vehicle::default_r50().unwrap();
+    // The estimator is told the current mass, as the paper's was.
+    let mut vehicle = base.clone();
+    if let Some(ratio) = scenario.truth.mass_ratio {
+        vehicle.mass.current_kg = ratio * base.mass.base_kg;
+    }
+    let mut stage = Stage::new(&vehicle, config).unwrap();
+    let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
+    let use_notch = config.inputs.imu == "/filtered/imu";
+    let mut estimates: Vec<WindEstimate> = Vec::new();
+    let mut truth: Vec<(f64, f64, f64)> = Vec::new();
+    let duration = duration_s.unwrap_or(scenario.duration_s);
+    simulate(&scenario, &base, seed, duration, &mut |s| match s {
+        Sample::Imu(m) => {
+            let m = if use_notch { notch.process(&m) } else { m };
+            if let Some(e) = stage.on_imu(&m).estimate {
+                estimates.push(e);
+            }
+        }
+        Sample::Ins(m) => stage.on_ins(&m),
+        Sample::Air(m) => stage.on_air(&m),
+        Sample::Controls(m) => stage.on_controls(&m),
+        Sample::Rotor(m) => notch.on_rotor(&m),
+        Sample::TruthWind(m) => truth.push((m.t_ns as f64 * 1e-9, m.wind_ned_mps[0], m.wind_ned_mps[1])),
+        _ => {}
+    })
+    .unwrap();
+
+    let mut acc = Accuracy {
+        scenario: scenario_name.to_owned(),
+        seed,
+        estimates: estimates.len(),
+        reinitialisations: stage.counters().reinitialisations,
+        rejected: stage.counters().rejected,
+        ..Accuracy::default()
+    };
+    acc.non_finite_outputs = estimates
+        .iter()
+        .filter(|e| {
+            let v = [e.wind_ned_mps, e.wind_ned_std_mps, e.euler_rad, e.wind_body_mps, e.air_velocity_body_mps, e.aero_force_mps2, e.aero_moment_nm];
+            !(v.iter().flatten().all(|x| x.is_finite()) && e.nis.is_finite())
+        })
+        .count();
+    acc.converged_share = estimates.iter().filter(|e| e.status & status::CONVERGED != 0).count() as f64
+        / estimates.len().max(1) as f64;
+    let est: Vec<(f64, f64, f64)> = estimates
+        .iter()
+        .map(|e| (e.t_ns as f64 * 1e-9, e.wind_ned_mps[0], e.wind_ned_mps[1]))
+        .collect();
+    // Instantaneous error against the truth at the same instant (truth at 50 Hz).
+    let mut sq = 0.0;
+    let mut n = 0usize;
+    for &(t, tn, te) in &truth {
+        let i = est.partition_point(|s| s.0 < t);
+        if let Some(&(te_t, en, ee)) = est.get(i)
+            && (te_t - t).abs() < 0.003
+        {
+            sq += (en - tn).powi(2) + (ee - te).powi(2);
+            n += 1;
+        }
+    }
+    acc.instantaneous_rms_mps = (sq / n.max(1) as f64).sqrt();
+    let (Some(first), Some(last)) = (est.first(), est.last()) else {
+        return acc;
+    };
+    let start = first.0.max(truth.first().map_or(f64::INFINITY, |t| t.0)) + WINDOW_S;
+    let grid: Vec<f64> = (0..)
+        .map(|k| start + k as f64 * 0.1)
+        .take_while(|t| *t <= last.0)
+        .collect();
+    let em = trailing_means(&est, &grid);
+    let tm = trailing_means(&truth, &grid);
+    let (mut s2, mut d2, mut k, mut bn, mut be, mut ts) = (0.0, 0.0, 0usize, 0.0, 0.0, 0.0);
+    for (e, t) in em.iter().zip(&tm) {
+        let (Some((en, ee)), Some((tn, te))) = (e, t) else { continue };
+        let ds = (en.hypot(*ee) - tn.hypot(*te)) / KT_MPS;
+        let mut dd = direction_from_deg(*en, *ee) - direction_from_deg(*tn, *te);
+        dd = (dd + 180.0).rem_euclid(360.0) - 180.0;
+        if tn.hypot(*te) < KT_MPS {
+            dd = 0.0;
+        }
+        s2 += ds * ds;
+        d2 += dd * dd;
+        acc.speed_max_kt = acc.speed_max_kt.max(ds.abs());
+        acc.direction_max_deg = acc.direction_max_deg.max(dd.abs());
+        bn += en - tn;
+        be += ee - te;
+        ts += tn.hypot(*te) / KT_MPS;
+        k += 1;
+    }
+    let k = k.max(1) as f64;
+    acc.speed_rms_kt = (s2 / k).sqrt();
+    acc.direction_rms_deg = (d2 / k).sqrt();
+    acc.bias_ne_mps = [bn / k, be / k];
+    acc.mean_truth_speed_kt = ts / k;
+    acc
+}
+
+fn config() -> EstimatorConfig {
+    match std::env::var("HELIWIND_TUNE_CONFIG") {
+        Ok(path) => EstimatorConfig::load(std::path::Path::new(&path)).unwrap(),
+        Err(_) => EstimatorConfig::builtin().unwrap(),
+    }
+}
+
+fn print(a: &Accuracy) {
+    eprintln!(
+        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  reinit {} rejected {} nan {} conv {:.2}",
+        a.scenario, a.seed, a.speed_rms_kt, a.speed_max_kt, a.direction_rms_deg, a.direction_max_deg,
+        a.bias_ne_mps[0], a.bias_ne_mps[1], a.instantaneous_rms_mps, a.mean_truth_speed_kt,
+        a.reinitialisations, a.rejected, a.non_finite_outputs, a.converged_share
+    );
+}
+
+#[test]
+#[ignore = "minutes: the tuning table over every scenario and several seeds"]
+fn sustained_wind_accuracy_on_every_scenario() {
+    let config = config();
+    let seeds: u64 = std::env::var("HELIWIND_TUNE_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let names = std::env::var("HELIWIND_TUNE_SCENARIOS").unwrap_or_else(|_| {
+        "paper-closed,paper-open,model-consistent,calm,strong,gusty,heading-sweep,faults".into()
+    });
+    let mut all = Vec::new();
+    for name in names.split(',') {
+        for seed in 1..=seeds {
+            let a = evaluate(name, seed, &config, None);
+            print(&a);
+            all.push(a);
+        }
+    }
+    for name in names.split(',') {
+        let sel: Vec<_> = all.iter().filter(|a| a.scenario == name).collect();
+        let n = sel.len() as f64;
+        let s = (sel.iter().map(|a| a.speed_rms_kt.powi(2)).sum::<f64>() / n).sqrt();
+        let d = (sel.iter().map(|a| a.direction_rms_deg.powi(2)).sum::<f64>() / n).sqrt();
+        eprintln!("{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms");
+    }
+    assert!(all.iter().all(|a| a.non_finite_outputs == 0));
+}

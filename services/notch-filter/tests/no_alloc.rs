@@ -1,0 +1,102 @@
+//! The per-sample step allocates nothing: a counting global allocator around the
+//! system allocator, counting on the test's own thread only.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use heliwind_notch_filter::{NotchConfig, NotchFilter, NotchStage};
+use heliwind_shared::messages::{Imu, RotorSpeed};
+use heliwind_shared::vehicle::Vehicle;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to `System`; the counter is a const-initialised thread-local
+// that itself never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn per_sample_step_does_not_allocate() {
+    let config = NotchConfig::from_toml_str(
+        "nominal_rate_hz = 200.0\nsource = \"vehicle\"\n\
+         [[notch]]\ncentre_hz = 50.0\nq = 5.0\ndepth_db = -30.0\n[lowpass]\ncutoff_hz = 60.0\n\
+         [vehicle]\nharmonics = [1, 2]\ntail_harmonics = [1]\nq = 4.0\n\
+         [vehicle.follow]\nrange = 0.15\nmax_slew_rpm_per_s = 200.0\n",
+        "no_alloc.toml",
+    )
+    .unwrap();
+    let vehicle = Vehicle::default_r50().unwrap();
+    let mut filter = NotchFilter::new(&config, vehicle.rotor.as_ref()).unwrap();
+    let mut stage = NotchStage::new(&config, &vehicle).unwrap();
+    let mut sink = 0.0;
+
+    let before = allocations();
+    let mut t = 0u64;
+    for n in 0..20_000u64 {
+        // 200 Hz, then 400 Hz (a redesign), with NaNs, repeated stamps and rotor retuning.
+        if n % 997 == 0 {
+            let _ = filter.process(t, [0.0; 6]);
+        }
+        t += if n < 10_000 { 5_000_000 } else { 2_500_000 };
+        let v = (n as f64 * 0.37).sin();
+        let mut x = [v, -v, 0.5 * v, 0.1, 0.2, -9.81 + v];
+        if n % 1013 == 0 {
+            x[n as usize % 6] = f64::NAN;
+        }
+        if n % 50 == 0 {
+            filter.set_rotor_rpm(850.0 + 200.0 * v);
+            stage.on_rotor(&RotorSpeed {
+                seq: n,
+                t_ns: t,
+                ingest_ns: 0,
+                main_rpm: 850.0 - 80.0 * v,
+            });
+        }
+        let y = filter.process(t, x);
+        let imu = Imu {
+            seq: n,
+            t_ns: t,
+            ingest_ns: 0,
+            gyro_radps: [x[0], x[1], x[2]],
+            accel_mps2: [x[3], x[4], x[5]],
+        };
+        let out = stage.process(&imu);
+        sink += y[5] + out.accel_mps2[2];
+        let _ = filter.counters();
+        let _ = stage.counters();
+    }
+    let during = allocations() - before;
+
+    assert!(sink.is_finite());
+    assert_eq!(filter.counters().rate_changes, 1);
+    assert!(filter.counters().nan_resets > 0);
+    assert!(filter.counters().rotor_clamped > 0);
+    assert_eq!(during, 0, "{during} allocations in 20 000 samples");
+}

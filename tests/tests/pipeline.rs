@@ -1,0 +1,375 @@
+//! The whole pipeline as five real processes: replays of a committed capture, determinism, bad
+//! captures, the independent reader of the logs, and services killed under `heliwind run`.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use heliwind_shared::capture::{AnyMessage, Capture, CaptureWriter, read_capture, read_capture_lenient};
+use heliwind_shared::messages::{Imu, Message, WindEstimate};
+use heliwind_tests::{Proc, bin, project_root, unique_namespace};
+
+fn data(name: &str) -> PathBuf {
+    project_root().join("tests/data").join(name)
+}
+
+/// Runs `heliwind ARGS`, bounded by `timeout`; returns (status code, stdout, stderr).
+fn heliwind(args: &[&str], timeout: Duration) -> (Option<i32>, String, String) {
+    let out = tempfile::NamedTempFile::new().unwrap();
+    let err = tempfile::NamedTempFile::new().unwrap();
+    let mut child = Command::new(bin("heliwind"))
+        .args(args)
+        .stdout(out.reopen().unwrap())
+        .stderr(err.reopen().unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + timeout;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s.code();
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("heliwind {args:?} did not finish within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    (
+        status,
+        std::fs::read_to_string(out.path()).unwrap(),
+        std::fs::read_to_string(err.path()).unwrap(),
+    )
+}
+
+fn replay(capture: &Path, log: &Path) -> (Option<i32>, String, String) {
+    heliwind(
+        &[
+            "replay",
+            capture.to_str().unwrap(),
+            "--vehicle",
+            data("r50-60kg.toml").to_str().unwrap(),
+            "--max",
+            "--out",
+            log.to_str().unwrap(),
+        ],
+        Duration::from_secs(180),
+    )
+}
+
+fn estimates(log: &Capture) -> Vec<WindEstimate> {
+    log.messages("/estimate/wind")
+}
+
+#[test]
+fn a_replay_logs_every_input_once_and_one_estimate_per_imu_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let log_path = dir.path().join("log.mcap");
+    let capture = read_capture(&data("paper-closed-30s.mcap")).unwrap();
+    let (status, stdout, stderr) = replay(&data("paper-closed-30s.mcap"), &log_path);
+    assert_eq!(status, Some(0), "{stdout}\n{stderr}");
+    let log = read_capture(&log_path).unwrap();
+    let inputs = capture.counts();
+    let logged = log.counts();
+    for (topic, n) in &inputs {
+        assert_eq!(logged.get(topic), Some(n), "{topic}: every input exactly once");
+        // Exactly once: sensor-bridge numbers what it republishes 0, 1, 2, …
+        let seqs: Vec<u64> = log
+            .on(topic)
+            .map(|r| match r.message {
+                AnyMessage::Imu(m) => m.seq(),
+                AnyMessage::Ins(m) => m.seq(),
+                AnyMessage::Air(m) => m.seq(),
+                AnyMessage::Controls(m) => m.seq(),
+                AnyMessage::RotorSpeed(m) => m.seq(),
+                AnyMessage::Anemometer(m) => m.seq(),
+                AnyMessage::TruthWind(m) => m.seq(),
+                AnyMessage::TruthState(m) => m.seq(),
+                _ => u64::MAX,
+            })
+            .collect();
+        let mut sorted = seqs.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..*n as u64).collect::<Vec<_>>(), "{topic}");
+    }
+    let imu = inputs["/sensors/imu"];
+    assert_eq!(logged.get("/filtered/imu"), Some(&imu));
+    let est = estimates(&log);
+    assert_eq!(est.len(), imu, "one /estimate/wind per IMU sample");
+    assert!(est.iter().all(|e| e.wind_ned_mps.iter().all(|w| w.is_finite())));
+    for s in ["sensor-bridge", "notch-filter", "estimator", "wind-stats", "logger"] {
+        assert!(logged.get(&format!("/health/{s}")).is_some_and(|n| *n >= 1), "/health/{s}");
+    }
+    assert!(logged.get("/wind/report").is_some_and(|n| *n >= 20));
+
+    // Accuracy against truth over the last 10 s (the filter has converged by then).
+    let truth: Vec<heliwind_shared::messages::TruthWind> = log.messages("/truth/wind");
+    let t_end = est.last().unwrap().t_ns;
+    let window = |t: u64| t + 10_000_000_000 > t_end;
+    let mean = |xs: &mut dyn Iterator<Item = [f64; 3]>| {
+        let (mut s, mut n) = ([0.0; 3], 0.0);
+        for x in xs {
+            for i in 0..3 {
+                s[i] += x[i];
+            }
+            n += 1.0;
+        }
+        s.map(|v| v / n)
+    };
+    let e = mean(&mut est.iter().filter(|e| window(e.t_ns)).map(|e| e.wind_ned_mps));
+    let t = mean(&mut truth.iter().filter(|w| window(w.t_ns)).map(|w| w.wind_ned_mps));
+    let horizontal = ((e[0] - t[0]).powi(2) + (e[1] - t[1]).powi(2)).sqrt();
+    assert!(horizontal < 0.6, "10 s mean horizontal wind error {horizontal:.3} m/s (est {e:?}, truth {t:?})");
+    assert!((e[2] - t[2]).abs() < 0.5, "vertical {e:?} vs {t:?}");
+}
+
+#[test]
+fn two_max_replays_give_the_same_estimates_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut runs = Vec::new();
+    for i in 0..2 {
+        let log_path = dir.path().join(format!("log{i}.mcap"));
+        let (status, stdout, stderr) = replay(&data("paper-closed-30s.mcap"), &log_path);
+        assert_eq!(status, Some(0), "{stdout}\n{stderr}");
+        let est: Vec<_> = estimates(&read_capture(&log_path).unwrap())
+            .into_iter()
+            .map(|e| {
+                let mut e = e;
+                // Host times and counters differ between runs by nature; the values may not.
+                e.ingest_ns = 0;
+                e.seq = 0;
+                e
+            })
+            .collect();
+        runs.push(est);
+    }
+    assert_eq!(runs[0].len(), runs[1].len());
+    for (i, (a, b)) in runs[0].iter().zip(&runs[1]).enumerate() {
+        assert_eq!(
+            serde_json::to_string(a).unwrap(),
+            serde_json::to_string(b).unwrap(),
+            "estimate {i} differs between two runs"
+        );
+        assert!(a.wind_ned_mps.iter().zip(b.wind_ned_mps).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+}
+
+#[test]
+fn the_python_mcap_reader_opens_every_log_and_each_message_validates() {
+    let dir = tempfile::tempdir().unwrap();
+    let log_path = dir.path().join("log.mcap");
+    let (status, stdout, stderr) = replay(&data("paper-closed-30s.mcap"), &log_path);
+    assert_eq!(status, Some(0), "{stdout}\n{stderr}");
+    for file in [data("paper-closed-30s.mcap"), log_path] {
+        let out = Command::new("python3")
+            .arg(data("validate_mcap.py"))
+            .arg(&file)
+            .output()
+            .expect("python3 is needed (CI installs its mcap and jsonschema packages)");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}: {text}{}",
+            file.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.starts_with("OK "), "{text}");
+    }
+}
+
+/// Rewrites the committed capture through `edit` (which may drop or change records).
+fn edited_capture(dir: &Path, name: &str, mut edit: impl FnMut(&str, AnyMessage, usize) -> Option<AnyMessage>) -> PathBuf {
+    let capture = read_capture(&data("paper-closed-30s.mcap")).unwrap();
+    let path = dir.join(name);
+    let mut w = CaptureWriter::create(&path).unwrap();
+    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &capture.records {
+        let i = index.entry(r.topic.clone()).or_insert(0);
+        if let Some(m) = edit(&r.topic, r.message, *i) {
+            m.write_to(&mut w, &r.topic, r.publish_time).unwrap();
+        }
+        *i += 1;
+    }
+    w.finish().unwrap();
+    path
+}
+
+fn rejected_count(stdout: &str) -> u64 {
+    stdout
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("rejected by sensor-bridge: "))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no rejection line in:\n{stdout}"))
+}
+
+#[test]
+fn bad_captures_are_refused_with_status_2_and_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read(data("paper-closed-30s.mcap")).unwrap();
+    let truncated = dir.path().join("truncated.mcap");
+    std::fs::write(&truncated, &good[..good.len() / 2]).unwrap();
+    let corrupt = dir.path().join("corrupt.mcap");
+    let mut bytes = good.clone();
+    let mid = bytes.len() / 3;
+    for b in &mut bytes[mid..mid + 4096] {
+        *b = b.wrapping_mul(31).wrapping_add(7);
+    }
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let missing = edited_capture(dir.path(), "missing.mcap", |topic, m, _| (topic != "/sensors/air").then_some(m));
+    let wrong_schema = {
+        let path = dir.path().join("wrong-schema.mcap");
+        let mut w = CaptureWriter::new(Cursor::new(Vec::new()), "mem").unwrap();
+        w.write("/sensors/imu", &heliwind_shared::messages::Air { t_ns: 1, ..Default::default() }).unwrap();
+        std::fs::write(&path, w.finish().unwrap().into_inner()).unwrap();
+        path
+    };
+    for (path, needle) in [
+        (&truncated, "truncated.mcap"),
+        (&corrupt, "corrupt.mcap"),
+        (&missing, "/sensors/air"),
+        (&wrong_schema, "heliwind.Imu"),
+    ] {
+        let log = dir.path().join("never.mcap");
+        let (status, stdout, stderr) = replay(path, &log);
+        assert_eq!(status, Some(2), "{}: {stdout}\n{stderr}", path.display());
+        assert!(stderr.contains(needle), "{}: the error must name {needle}: {stderr}", path.display());
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
+fn nan_bursts_and_time_going_backwards_are_rejected_and_counted_not_fatal() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = edited_capture(dir.path(), "faulty.mcap", |topic, m, i| match (topic, m) {
+        // A NaN burst of 20 IMU samples, and one INS sample whose clock jumps back.
+        ("/sensors/imu", AnyMessage::Imu(mut imu)) if (2000..2020).contains(&i) => {
+            imu.gyro_radps[1] = f64::NAN;
+            Some(AnyMessage::Imu(imu))
+        }
+        ("/sensors/ins", AnyMessage::Ins(mut ins)) if i == 700 => {
+            ins.t_ns -= 500_000_000;
+            Some(AnyMessage::Ins(ins))
+        }
+        _ => Some(m),
+    });
+    let log_path = dir.path().join("log.mcap");
+    let (status, stdout, stderr) = replay(&path, &log_path);
+    assert_eq!(status, Some(0), "{stdout}\n{stderr}");
+    assert_eq!(rejected_count(&stdout), 21, "{stdout}");
+    let log = read_capture(&log_path).unwrap();
+    let est = estimates(&log);
+    let imu: Vec<Imu> = read_capture(&path).unwrap().messages("/sensors/imu");
+    assert_eq!(est.len(), imu.len() - 20, "every valid IMU sample is a filter step");
+    assert!(est.iter().all(|e| e.wind_ned_mps.iter().chain(&e.wind_ned_std_mps).all(|w| w.is_finite())), "no NaN out");
+}
+
+/// The pids of the direct children of `parent`.
+fn children_of(parent: u32) -> BTreeMap<String, u32> {
+    let mut out = BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else { return out };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        // comm is in parentheses; ppid is the second field after it.
+        let Some(close) = stat.rfind(')') else { continue };
+        let comm = stat[stat.find('(').map_or(0, |i| i + 1)..close].to_owned();
+        let ppid = stat[close + 1..].split_whitespace().nth(1).and_then(|p| p.parse::<u32>().ok());
+        let state = stat[close + 1..].split_whitespace().next().unwrap_or("");
+        if ppid == Some(parent) && state != "Z" {
+            out.insert(comm, pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
+    use heliwind_shared::ipc::Context;
+    use heliwind_shared::topics;
+
+    let dir = tempfile::tempdir().unwrap();
+    let ns = unique_namespace("run");
+    let log = dir.path().join("live.mcap");
+    let supervisor = Proc::start(
+        &bin("heliwind"),
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--capture",
+            data("paper-closed-30s.mcap").to_str().unwrap(),
+            "--vehicle",
+            data("r50-60kg.toml").to_str().unwrap(),
+            "--out",
+            log.to_str().unwrap(),
+        ],
+    )
+    .unwrap();
+    let watcher = Context::new("test-watcher", &ns, None).unwrap();
+    let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();
+    // Waits until an estimate arrives after `since`; the time it took.
+    let next_estimate = |since: Instant, limit: Duration| -> Option<Duration> {
+        while since.elapsed() < limit {
+            while let Ok(Some(e)) = estimates.receive() {
+                if e.wind_ned_mps.iter().all(|w| w.is_finite()) {
+                    return Some(since.elapsed());
+                }
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
+    };
+    assert!(next_estimate(Instant::now(), Duration::from_secs(10)).is_some(), "no estimate after start");
+    // comm names are cut to 15 characters by the kernel.
+    let names = [
+        ("sensor-bridge", "heliwind-sensor"),
+        ("notch-filter", "heliwind-notch-"),
+        ("estimator", "heliwind-estima"),
+        ("wind-stats", "heliwind-wind-s"),
+        ("logger", "heliwind-logger"),
+    ];
+    for (service, comm) in names {
+        let before = children_of(supervisor.pid());
+        let pid = *before.get(comm).unwrap_or_else(|| panic!("{service} is not running: {before:?}"));
+        // Drain what is queued, then kill.
+        while let Ok(Some(_)) = estimates.receive() {}
+        // SAFETY: kill(2) on a process our own child started.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+        let killed = Instant::now();
+        // The others keep running.
+        std::thread::sleep(Duration::from_millis(50));
+        let during = children_of(supervisor.pid());
+        for (other, c) in names {
+            if other != service {
+                assert!(during.contains_key(c), "{other} died when {service} was killed: {during:?}");
+            }
+        }
+        let took = next_estimate(killed, Duration::from_secs(2))
+            .unwrap_or_else(|| panic!("no estimate within 2 s after killing {service}"));
+        eprintln!("{service}: estimates again {:.0} ms after the kill", took.as_secs_f64() * 1e3);
+        // The supervisor restarted it.
+        let deadline = Instant::now() + Duration::from_secs(3);
+        loop {
+            let now = children_of(supervisor.pid());
+            if now.get(comm).is_some_and(|p| *p != pid) {
+                break;
+            }
+            assert!(Instant::now() < deadline, "{service} was not restarted: {now:?}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    supervisor.signal(libc::SIGTERM);
+    let mut supervisor = supervisor;
+    assert_eq!(supervisor.wait_timeout(Duration::from_secs(10)), Ok(Some(0)));
+    // The log of the killed logger opens and holds everything up to the kill; the restarted
+    // logger went on in a new file.
+    let (first, damage) = read_capture_lenient(&log).unwrap();
+    assert!(damage.is_some(), "a SIGKILLed logger cannot have finished its file");
+    assert!(first.on("/estimate/wind").count() > 1000, "{:?}", first.counts());
+    let second = read_capture(&dir.path().join("live-0001.mcap")).unwrap();
+    assert!(second.on("/estimate/wind").count() > 100, "{:?}", second.counts());
+}
