@@ -227,7 +227,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
 /// A report error caused by the input (an unreadable log, a missing topic) is the user's: exit 2.
 fn report_error(e: heliwind_report::ReportError) -> anyhow::Error {
     match e {
-        heliwind_report::ReportError::Capture(_) | heliwind_report::ReportError::Analysis(_) => {
+        heliwind_report::ReportError::Capture(_) | heliwind_report::ReportError::Analysis { .. } => {
             BadInput(e.to_string()).into()
         }
         other => other.into(),

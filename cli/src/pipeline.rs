@@ -46,9 +46,46 @@ pub struct ReplayPlan {
     pub progress: bool,
 }
 
+/// CPU time and peak memory of one service process.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Resources {
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
+    /// Peak resident set size (VmHWM), KiB.
+    pub peak_rss_kib: u64,
+}
+
+/// Reads CPU time and peak RSS of `pid` from /proc (Linux); zeros where unavailable.
+fn resources(pid: u32) -> Resources {
+    let mut r = Resources::default();
+    if let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        && let Some(close) = stat.rfind(')')
+    {
+        let fields: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+        // utime and stime are fields 14 and 15 of stat(5), i.e. 11 and 12 after the comm.
+        let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        // SAFETY: sysconf has no preconditions.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+        r.cpu_s = (ticks(11) + ticks(12)) / hz;
+    }
+    if let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) {
+        r.peak_rss_kib = status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmHWM:"))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0);
+    }
+    r
+}
+
 /// What a replay produced.
 #[derive(Debug, Clone)]
 pub struct ReplayOutcome {
+    /// CPU time and peak RSS of each service, read just before it was stopped.
+    pub resources: BTreeMap<String, Resources>,
+    /// The estimator's publication latency (IMU ingest → estimate published), if it wrote one.
+    pub estimator_latency: serde_json::Value,
     /// sensor-bridge's own summary (published and rejected counts, stalls, wall time).
     pub bridge: serde_json::Value,
     /// The log, read back.
@@ -180,6 +217,7 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         None => BTreeMap::new(),
     };
     let summary_path = work.path().join("bridge-summary.json");
+    let latency_path = work.path().join("estimator-latency.json");
     let common = |service: &str| -> Vec<String> {
         let mut a = vec!["--namespace".into(), namespace.clone(), "--log".into(), "warn".into()];
         if let Some(c) = configs.get(service) {
@@ -197,6 +235,9 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         let mut args = common(service);
         if service == "logger" {
             args.extend(["--out".into(), plan.out.display().to_string(), "--overwrite".into()]);
+        }
+        if service == "estimator" {
+            args.extend(["--latency-report".into(), latency_path.display().to_string()]);
         }
         services.start(service, &args)?;
     }
@@ -276,7 +317,11 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     }
     // Everything is processed and logged (sensor-bridge waited for the acknowledgements):
     // stop the processing services, then the logger, so that their last health is logged.
+    let mut used = BTreeMap::new();
     for service in ["notch-filter", "estimator", "wind-stats", "logger"] {
+        if let Some(child) = services.get(service) {
+            used.insert(service.to_owned(), resources(child.id()));
+        }
         match services.stop(service, Duration::from_secs(5)) {
             Some(status) if status.success() => {}
             Some(status) => tracing::warn!(service, %status, "exited with a failure"),
@@ -289,7 +334,17 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         .unwrap_or(serde_json::Value::Null);
     let log = read_capture(&plan.out)
         .with_context(|| format!("reading back the log {}", plan.out.display()))?;
-    Ok(ReplayOutcome { bridge, log, wall_s })
+    let estimator_latency = std::fs::read_to_string(&latency_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    Ok(ReplayOutcome {
+        resources: used,
+        estimator_latency,
+        bridge,
+        log,
+        wall_s,
+    })
 }
 
 /// Prints the replay summary: messages per topic, drops, rejections, latency.
@@ -333,6 +388,22 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             h.dropped,
             h.rejected,
             h.max_latency_ns as f64 * 1e-6
+        );
+    }
+    let l = &outcome.estimator_latency;
+    if l.is_object() {
+        println!(
+            "  latency IMU ingest → estimate published: p50 {} ms, p99 {} ms, max {:.3} ms ({} steps)",
+            l["p50_ms"], l["p99_ms"], l["max_ms"].as_f64().unwrap_or(0.0), l["samples"]
+        );
+    }
+    println!("  per service: CPU time (share of one core over the run), peak RSS");
+    for (service, r) in &outcome.resources {
+        println!(
+            "    {service:<14} {:>7.2} s ({:>5.1} %)  {:>7.1} MiB",
+            r.cpu_s,
+            100.0 * r.cpu_s / outcome.wall_s.max(1e-9),
+            r.peak_rss_kib as f64 / 1024.0
         );
     }
     let mut latencies: Vec<u64> = log

@@ -6,7 +6,9 @@
 //! [`crate::series`]); for the body axes both are rotated with the *estimate's* attitude through
 //! the DCM of Eq. 7, as the paper does (the wind in body axes is what the model feels). Segments
 //! are 51.2 s long where the log allows at least eight of them (a bin spacing of 0.12 rad/s),
-//! shorter otherwise, and never below 64 samples.
+//! shorter otherwise, and never below 64 samples. The PSDs are plotted as estimated; the
+//! magnitude ratio, coherence and phase (plotted, reported and used for the bandwidth) come from
+//! the spectra smoothed over 1/6-octave bands.
 
 use crate::frames::{dcm_ned_to_body, rotate};
 use crate::series::Grid;
@@ -21,6 +23,9 @@ pub const MIN_SEGMENT: usize = 64;
 
 /// Segments wanted before the segment is shortened.
 pub const MIN_SEGMENTS: usize = 8;
+
+/// Band of the smoothing applied before the ratio, coherence and bandwidth are read, octaves.
+pub const SMOOTHING_OCTAVES: f64 = 1.0 / 6.0;
 
 /// Frequencies at which the response is reported, rad/s.
 pub const RESPONSE_AT_RADPS: [f64; 6] = [0.5, 1.0, 2.0, 5.0, 10.0, 20.0];
@@ -199,9 +204,10 @@ pub fn compare(
             if reference.is_some() {
                 let c = welch.cross(&r[i], &e[i], valid);
                 segments = segments.max(c.segments);
-                let ratio = c.ratio_db();
-                let coh = c.coherence();
-                let phase = c.phase_deg();
+                let smooth = c.smoothed(SMOOTHING_OCTAVES);
+                let ratio = smooth.ratio_db();
+                let coh = smooth.coherence();
+                let phase = smooth.phase_deg();
                 let bw = spectral::tracking_bandwidth(&freq_radps, &ratio, &coh);
                 summary.reference_std_mps = Some(std_of(&r[i], valid));
                 summary.set_bandwidth(bw);

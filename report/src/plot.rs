@@ -277,7 +277,7 @@ fn log_panel(
     draw_lines(&mut chart, lines)
 }
 
-fn titled<'a>(root: &'a Area<'a>, title: &str) -> Result<Area<'a>, Box<dyn Error>> {
+fn titled<'b>(root: &Area<'b>, title: &str) -> Result<Area<'b>, Box<dyn Error>> {
     root.fill(&WHITE)?;
     Ok(root.titled(title, (FONT, 20))?)
 }

@@ -21,6 +21,10 @@
 //!   the reference through a first-order lag `1/(1 + s/ωc)` the coherence is 1 and the ratio is
 //!   `−10·log10(1 + (ω/ωc)²)`, which reaches −3 dB at `ω = 0.998·ωc`: the bandwidth is the lag's
 //!   corner frequency.
+//!
+//! The bandwidth is read from spectra smoothed over 1/6-octave bands
+//! ([`CrossSpectrum::smoothed`]): a single noisy bin must not end the band, and the smoothing
+//! leaves the sparse low-frequency bins alone (below 12 bins it averages a bin with itself).
 
 use std::sync::Arc;
 
@@ -197,6 +201,41 @@ impl Welch {
 }
 
 impl CrossSpectrum {
+    /// The spectra averaged over a band of `fraction` octave centred on each bin (for
+    /// `fraction` = 1/6: the bins within ±1/12 octave). The lowest bins stay as they are, the
+    /// high ones average many: the coherence and ratio read from the result have more degrees
+    /// of freedom where the bins are dense, without blurring the low-frequency end.
+    pub fn smoothed(&self, fraction: f64) -> CrossSpectrum {
+        let n = self.pxx.len();
+        let half = 2f64.powf(0.5 * fraction);
+        let prefix = |v: &dyn Fn(usize) -> [f64; 4]| -> Vec<[f64; 4]> {
+            let mut acc = [0.0; 4];
+            let mut out = Vec::with_capacity(n + 1);
+            out.push(acc);
+            for k in 0..n {
+                let x = v(k);
+                for i in 0..4 {
+                    acc[i] += x[i];
+                }
+                out.push(acc);
+            }
+            out
+        };
+        let sums = prefix(&|k| [self.pxx[k], self.pyy[k], self.pxy[k].re, self.pxy[k].im]);
+        let mut out = self.clone();
+        for k in 1..n {
+            // Bins are uniform (f_j = j·df): the band is an index range.
+            let lo = ((k as f64 / half).ceil() as usize).clamp(1, k);
+            let hi = ((k as f64 * half).floor() as usize).clamp(k, n - 1);
+            let m = (hi - lo + 1) as f64;
+            let band = |i: usize| (sums[hi + 1][i] - sums[lo][i]) / m;
+            out.pxx[k] = band(0);
+            out.pyy[k] = band(1);
+            out.pxy[k] = Complex::new(band(2), band(3));
+        }
+        out
+    }
+
     /// Coherence `|Pxy|²/(Pxx·Pyy)` per bin (0 where a PSD is 0).
     pub fn coherence(&self) -> Vec<f64> {
         self.pxy
@@ -445,6 +484,21 @@ mod tests {
         let expected = -360.0 * c.freq_hz[k] * 0.02;
         assert!((c.phase_deg()[k] - expected).abs() < 1.0);
         assert!(c.ratio_db()[k].abs() < 0.2);
+    }
+
+    #[test]
+    fn smoothing_keeps_a_flat_spectrum_and_low_bins() {
+        let c = CrossSpectrum {
+            freq_hz: (0..100).map(f64::from).collect(),
+            pxx: (0..100).map(|k| if k == 3 { 5.0 } else { 1.0 }).collect(),
+            pyy: vec![2.0; 100],
+            pxy: vec![Complex::new(1.0, 1.0); 100],
+            segments: 1,
+        };
+        let s = c.smoothed(1.0 / 6.0);
+        assert_eq!(s.pxx[3], 5.0);
+        assert!(s.pyy.iter().all(|v| (v - 2.0).abs() < 1e-12));
+        assert!(s.pxy[80].re == 1.0 && s.pxy[80].im == 1.0);
     }
 
     #[test]

@@ -190,7 +190,7 @@ pub fn design_lqr(
         * btp
         * &ad;
     let radius = linalg::spectral_radius(&(&ad - &bd * &k))?;
-    if !(radius < 1.0) {
+    if !radius.is_finite() || radius >= 1.0 {
         return Err(SimError::Design(format!(
             "the closed loop is not stable on the linear model (spectral radius {radius})"
         )));

@@ -125,7 +125,10 @@ impl SecondOrder {
         let x = self.x;
         self.x = [
             self.phi[0][0] * x[0] + self.phi[0][1] * x[1] + self.chol[0][0] * n1,
-            self.phi[1][0] * x[0] + self.phi[1][1] * x[1] + self.chol[1][0] * n1 + self.chol[1][1] * n2,
+            self.phi[1][0] * x[0]
+                + self.phi[1][1] * x[1]
+                + self.chol[1][0] * n1
+                + self.chol[1][1] * n2,
         ];
         self.output()
     }

@@ -21,6 +21,21 @@
 //! | `heading-sweep` | 10 kt, a slow 360° turn at 1°/s: the wind from every side, 6 min | direction-dependent errors | all mismatches |
 //! | `faults` | `paper-closed` with dropouts, outliers, NaN bursts and timestamp jitter on IMU, INS, Pitot, controls | robustness | all mismatches |
 //!
+//! How well the flight is held (seed 1, default duration; `max / RMS` distance of the CG from
+//! the hover point and of the heading from its command):
+//!
+//! | scenario | position | heading |
+//! |---|---|---|
+//! | `paper-closed`, `faults` | 0.20 / 0.07 m | 1.0° / 0.3° |
+//! | `paper-open` | 1.06 / 0.54 m | 15° / 5.3° |
+//! | `model-consistent` | 0.25 / 0.10 m | 1.1° / 0.3° |
+//! | `calm` | 0 (nothing disturbs it) | 0 |
+//! | `strong` | 0.69 / 0.21 m | 2.3° / 0.7° |
+//! | `gusty` | 0.54 / 0.21 m | 2.7° / 0.8° |
+//! | `heading-sweep` | 0.19 / 0.08 m | 1.2° / 0.4° (against the turning command) |
+//!
+//! A 6-minute capture takes about 0.7 s to write in a release build (0.3 s in memory).
+//!
 //! "All mismatches" (each a public scenario parameter, [`Mismatch`]): the truth is **20 %
 //! heavier** than the file's base mass (`F̄a = (m·F̄a0 + ΔFa)/m_c`: it hovers at a larger
 //! collective, which the controls show — give the estimator `current_kg = 1.2 × base_kg`);

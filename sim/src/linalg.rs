@@ -103,7 +103,9 @@ pub fn discretize_noise(
     block
         .view_mut((0, n), (n, n))
         .copy_from(&(g * g.transpose() * dt));
-    block.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * dt));
+    block
+        .view_mut((n, n), (n, n))
+        .copy_from(&(a.transpose() * dt));
     let e = expm(&block)?;
     let phi = e.view((n, n), (n, n)).transpose();
     let qd = &phi * e.view((0, n), (n, n));
@@ -132,7 +134,10 @@ pub fn dare(
     r: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, LinalgError> {
     let n = a.nrows();
-    if a.ncols() != n || b.nrows() != n || q.shape() != (n, n) || r.shape() != (b.ncols(), b.ncols())
+    if a.ncols() != n
+        || b.nrows() != n
+        || q.shape() != (n, n)
+        || r.shape() != (b.ncols(), b.ncols())
     {
         return Err(LinalgError::Dimension("dare"));
     }

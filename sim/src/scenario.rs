@@ -4,9 +4,7 @@
 use crate::control::FlightMode;
 use crate::dryden::FOOT_M;
 use crate::error::SimError;
-use crate::sensors::{
-    AnemometerParams, Faults, ImuParams, InsParams, PitotParams, TopicFaults,
-};
+use crate::sensors::{AnemometerParams, Faults, ImuParams, InsParams, PitotParams, TopicFaults};
 use crate::truth::Mismatch;
 use crate::wind::{TurbulenceParams, WindParams};
 
@@ -384,7 +382,10 @@ impl Scenario {
         if !(self.settle_s.is_finite() && self.settle_s >= 0.0 && self.settle_s.fract() == 0.0) {
             return Err(bad(
                 "settle_s",
-                format!("must be a whole number of seconds ≥ 0 (got {})", self.settle_s),
+                format!(
+                    "must be a whole number of seconds ≥ 0 (got {})",
+                    self.settle_s
+                ),
             ));
         }
         let w = &self.wind;
@@ -416,7 +417,10 @@ impl Scenario {
         }
         let f = &self.flight;
         if !(f.hover_height_m.is_finite() && f.hover_height_m > 0.5 && f.hover_height_m < 300.0) {
-            return Err(bad("flight.hover_height_m", "must be in (0.5, 300) m".into()));
+            return Err(bad(
+                "flight.hover_height_m",
+                "must be in (0.5, 300) m".into(),
+            ));
         }
         if !f.sideslip_deg.is_finite() || !f.heading_rate_degps.is_finite() {
             return Err(bad("flight.sideslip_deg", "must be finite".into()));
@@ -427,7 +431,10 @@ impl Scenario {
         if let Some(r) = t.mass_ratio
             && !(r.is_finite() && r > 0.2 && r < 5.0)
         {
-            return Err(bad("truth.mass_ratio", format!("must be in (0.2, 5) (got {r})")));
+            return Err(bad(
+                "truth.mass_ratio",
+                format!("must be in (0.2, 5) (got {r})"),
+            ));
         }
         if !(t.derivative_spread.is_finite() && (0.0..1.0).contains(&t.derivative_spread)) {
             return Err(bad("truth.derivative_spread", "must be in [0, 1)".into()));
@@ -462,7 +469,10 @@ impl Scenario {
             finite_nonneg("sensors", v)?;
         }
         if s.anemometer.distance_m > 1000.0 {
-            return Err(bad("sensors.anemometer.distance_m", "must be at most 1000 m".into()));
+            return Err(bad(
+                "sensors.anemometer.distance_m",
+                "must be at most 1000 m".into(),
+            ));
         }
         for (name, tf) in [
             ("faults.imu", &self.faults.imu),
@@ -482,7 +492,8 @@ impl Scenario {
             if !(0.0..=1.0).contains(&tf.outlier_probability) {
                 return Err(bad(name, "outlier_probability must be in [0, 1]".into()));
             }
-            if tf.dropout_s[1] < tf.dropout_s[0] || tf.nan_burst_samples[1] < tf.nan_burst_samples[0]
+            if tf.dropout_s[1] < tf.dropout_s[0]
+                || tf.nan_burst_samples[1] < tf.nan_burst_samples[0]
             {
                 return Err(bad(name, "ranges must be [low, high]".into()));
             }
@@ -501,7 +512,10 @@ impl Scenario {
                 continue;
             }
             let Some(period) = period_ns(hz) else {
-                return Err(bad(field, format!("{hz} Hz has no whole-nanosecond period")));
+                return Err(bad(
+                    field,
+                    format!("{hz} Hz has no whole-nanosecond period"),
+                ));
             };
             if vehicle_bound && period % STEP_NS != 0 {
                 return Err(bad(

@@ -368,5 +368,9 @@ pub fn quantize(value: f64, resolution: f64) -> f64 {
 /// The Pitot reading of a true airspeed along body x.
 pub fn pitot(params: &PitotParams, true_mps: f64, noise_mps: f64) -> f64 {
     let v = true_mps + noise_mps;
-    if v < params.floor_mps.max(0.0) { 0.0 } else { v }
+    if v < params.floor_mps.max(0.0) {
+        0.0
+    } else {
+        v
+    }
 }

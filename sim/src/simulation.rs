@@ -602,7 +602,7 @@ impl Simulation {
 
         if recording {
             let c = truth::dcm(self.x[6], self.x[7], self.x[8]);
-            if t_out % p.imu == 0 {
+            if t_out.is_multiple_of(p.imu) {
                 let d = self.truth.derivative(&self.x, &command, &w0, &dw);
                 let accel = truth::imu_specific_force(&self.x, &d, &self.imu_offset_m);
                 let omega = [self.x[3], self.x[4], self.x[5]];
@@ -625,19 +625,17 @@ impl Simulation {
                     self.push(Sample::Imu(m));
                 }
             }
-            if t_out % p.ins == 0 {
+            if t_out.is_multiple_of(p.ins) {
                 let e = self.scenario.sensors.ins.euler_noise_rad;
                 let ne = self.ins_noise.draw3(&e);
                 let vn = self.scenario.sensors.ins.velocity_noise_mps;
                 let nv = self.ins_noise.draw3(&[vn, vn, vn]);
-                let np = self.ins_noise.draw3(&self.scenario.sensors.ins.position_noise_m);
+                let np = self
+                    .ins_noise
+                    .draw3(&self.scenario.sensors.ins.position_noise_m);
                 let v_ned = truth::rotate_back(&c, &[self.x[0], self.x[1], self.x[2]]);
                 let mut m = Ins {
-                    euler_rad: [
-                        self.x[6] + ne[0],
-                        self.x[7] + ne[1],
-                        self.x[8] + ne[2],
-                    ],
+                    euler_rad: [self.x[6] + ne[0], self.x[7] + ne[1], self.x[8] + ne[2]],
                     vel_ned_mps: add3(&v_ned, &nv),
                     pos_ned_m: [
                         self.x[POS] + np[0],
@@ -663,7 +661,7 @@ impl Simulation {
                     self.push(Sample::Ins(m));
                 }
             }
-            if t_out % p.air == 0 {
+            if t_out.is_multiple_of(p.air) {
                 let w_b = truth::rotate(&c, &add3(&w0, &dw));
                 let true_airspeed = self.x[0] - w_b[0];
                 let noise = self.air_noise.draw(self.scenario.sensors.pitot.noise_mps);
@@ -688,7 +686,7 @@ impl Simulation {
                 }
             }
             if let (Some(period), Some(rpm)) = (p.rotor, self.rotor_rpm)
-                && t_out % period == 0
+                && t_out.is_multiple_of(period)
             {
                 let noise = self.rotor_noise.draw(self.scenario.sensors.rotor_noise_rpm);
                 self.push(Sample::Rotor(RotorSpeed {
@@ -699,7 +697,7 @@ impl Simulation {
             }
         }
 
-        if t1 % p.controls == 0 {
+        if t1.is_multiple_of(p.controls) {
             let reference = self.reference(t1);
             self.command = self.controller.command(&self.x, &reference);
             self.history.push(t1, self.command);
@@ -718,7 +716,7 @@ impl Simulation {
             }
         }
 
-        if recording && t_out % p.truth == 0 {
+        if recording && t_out.is_multiple_of(p.truth) {
             let next_command = self.history_command(t1);
             let acting = self.truth.acting_controls(&self.x, &next_command);
             let mut state = [0.0; STATES];
@@ -806,9 +804,9 @@ impl Simulation {
         s.speed_sum += speed;
         s.speed_min = s.speed_min.min(speed);
         s.speed_max = s.speed_max.max(speed);
-        for i in 0..3 {
-            s.turb_sum[i] += dw[i];
-            s.turb_sq[i] += dw[i] * dw[i];
+        for (i, d) in dw.iter().enumerate() {
+            s.turb_sum[i] += d;
+            s.turb_sq[i] += d * d;
         }
     }
 
@@ -817,7 +815,10 @@ impl Simulation {
         let s = &self.stats;
         let n = s.n.max(1) as f64;
         let mean_w0 = [s.w0_sum[0] / n, s.w0_sum[1] / n];
-        let dir = (-mean_w0[1]).atan2(-mean_w0[0]).to_degrees().rem_euclid(360.0);
+        let dir = (-mean_w0[1])
+            .atan2(-mean_w0[0])
+            .to_degrees()
+            .rem_euclid(360.0);
         let mut messages = BTreeMap::new();
         for (rank, topic) in [
             topics::SENSORS_IMU.name(),

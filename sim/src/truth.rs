@@ -174,6 +174,10 @@ pub fn gravity_body(phi: f64, theta: f64) -> [f64; 3] {
     ]
 }
 
+fn dot<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 fn mat3(t: [[f64; 3]; 3]) -> Matrix3<f64> {
     Matrix3::new(
         t[0][0], t[0][1], t[0][2], t[1][0], t[1][1], t[1][2], t[2][0], t[2][1], t[2][2],
@@ -215,7 +219,8 @@ impl TruthModel {
         let ma0_nm = cross(&w0, &vec3(iw0));
 
         // K: Jacobian of [−ω×V ; −I⁻¹(ω×Iω)] with respect to [V ; ω] at the trim.
-        let skew = |v: &[f64; 3]| Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0);
+        let skew =
+            |v: &[f64; 3]| Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0);
         let k_vv = -skew(&w0);
         let k_vw = skew(&v0);
         let k_ww = -(inertia_inv * (skew(&w0) * inertia - skew(&vec3(iw0))));
@@ -367,14 +372,7 @@ impl TruthModel {
 
         let mut acc6 = [0.0; 6];
         for (i, acc) in acc6.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for j in 0..6 {
-                s += self.a66[i][j] * x6[j];
-            }
-            for j in 0..4 {
-                s += self.a6h[i][j] * xh[j] + self.b6[i][j] * du[j];
-            }
-            *acc = s;
+            *acc = dot(&self.a66[i], &x6) + dot(&self.a6h[i], &xh) + dot(&self.b6[i], &du);
         }
         let ratio = self.mass_base_kg / self.mass_kg;
         let fa = [
@@ -406,7 +404,11 @@ impl TruthModel {
         let (sf, cf) = phi.sin_cos();
         let ct = {
             let ct = theta.cos();
-            if ct.abs() < 1e-6 { 1e-6f64.copysign(ct) } else { ct }
+            if ct.abs() < 1e-6 {
+                1e-6f64.copysign(ct)
+            } else {
+                ct
+            }
         };
         let tt = theta.sin() / ct;
         let (p, q, r) = (omega[0], omega[1], omega[2]);
@@ -415,14 +417,7 @@ impl TruthModel {
         dx[8] = (q * sf + r * cf) / ct;
 
         for (i, d) in dx[9..13].iter_mut().enumerate() {
-            let mut s = 0.0;
-            for j in 0..6 {
-                s += self.ah6[i][j] * x6[j];
-            }
-            for j in 0..4 {
-                s += self.ahh[i][j] * xh[j] + self.bh[i][j] * du[j];
-            }
-            *d = s;
+            *d = dot(&self.ah6[i], &x6) + dot(&self.ahh[i], &xh) + dot(&self.bh[i], &du);
         }
 
         let v_ned = rotate_back(&c, &v_b);

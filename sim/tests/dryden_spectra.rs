@@ -1,5 +1,6 @@
 //! MIL-F-8785C Dryden turbulence: intensities and spectral shapes of the exact discretisation,
 //! and of the frozen field as a hovering helicopter sees it.
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 mod common;
 
@@ -17,7 +18,11 @@ const DT_S: f64 = 0.05;
 fn record(params: DrydenParams, n: usize, seed: u64) -> [Vec<f64>; 3] {
     let mut rng = rng::stream(seed, Stream::Turbulence);
     let mut g = SpatialDryden::new(params, SPEED_MPS * DT_S, &mut rng).unwrap();
-    let mut out = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
+    let mut out = [
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    ];
     for _ in 0..n {
         let v = g.step(&mut rng);
         for k in 0..3 {
@@ -39,7 +44,8 @@ fn crossing(psd: &[(f64, f64)], dc: f64, level: f64, lo: f64, hi: f64) -> f64 {
     let mut prev: Option<(f64, f64)> = None;
     for i in 0..=n {
         let w = lo * (hi / lo).powf(i as f64 / n as f64);
-        let r = band_mean(psd, w / 1.08, w * 1.08, |_, p| p) / dc;
+        let half_width = (0.08 * w).max(2.0 * psd[0].0);
+        let r = band_mean(psd, w - half_width, w + half_width, |_, p| p) / dc;
         if let Some((w0, r0)) = prev
             && r0 >= level
             && r < level
@@ -59,6 +65,7 @@ fn dryden_standard_deviations_match_mil_f_8785c_over_a_long_run() {
     for axis in 0..3 {
         let s = std_dev(&rec[axis]);
         let want = p.sigma_mps[axis];
+        eprintln!("axis {axis}: σ {s:.4} m/s, MIL-F-8785C {want:.4} m/s");
         assert!(
             (s / want - 1.0).abs() < 0.10,
             "axis {axis}: σ = {s:.4} m/s, MIL-F-8785C {want:.4} m/s"
@@ -73,13 +80,21 @@ fn dryden_standard_deviations_match_mil_f_8785c_over_a_long_run() {
 fn dryden_u_spectrum_falls_to_half_its_dc_level_at_v_over_lu() {
     let p = paper_params();
     let rec = record(p, 1 << 20, 12);
-    let psd = welch(&rec[0], 8192, DT_S);
+    // Lu ≈ 33 m puts the corner at 0.15 rad/s: long segments to resolve it.
+    let psd = welch(&rec[0], 32768, DT_S);
     let corner = SPEED_MPS / p.scale_m[0];
     let shape = |w: f64| 1.0 / (1.0 + (w / corner).powi(2));
-    let dc = band_mean(&psd, 0.0, 0.25 * corner, |_, p| p) / band_mean(&psd, 0.0, 0.25 * corner, |w, _| shape(w));
+    let dc = band_mean(&psd, 0.0, 0.25 * corner, |_, p| p)
+        / band_mean(&psd, 0.0, 0.25 * corner, |w, _| shape(w));
     let theory_dc = p.psd(0, 0.0, SPEED_MPS);
-    assert!((dc / theory_dc - 1.0).abs() < 0.15, "DC {dc} vs {theory_dc}");
+    assert!(
+        (dc / theory_dc - 1.0).abs() < 0.15,
+        "DC {dc} vs {theory_dc}"
+    );
     let half = crossing(&psd, dc, 0.5, 0.3 * corner, 3.0 * corner);
+    eprintln!(
+        "u: half power at {half:.4} rad/s, V/Lu = {corner:.4} rad/s, DC {dc:.4} vs {theory_dc:.4}"
+    );
     assert!(
         (half / corner - 1.0).abs() < 0.15,
         "half power at {half:.4} rad/s, V/Lu = {corner:.4} rad/s"
@@ -101,7 +116,9 @@ fn dryden_v_and_w_spectra_follow_the_second_order_forms() {
     let p = paper_params();
     let rec = record(p, 1 << 20, 13);
     for axis in [1, 2] {
-        let psd = welch(&rec[axis], 8192, DT_S);
+        // Lv ≈ 33 m (corner 0.15 rad/s) needs longer segments than Lw = 4.5 m.
+        let seg = if p.scale_m[axis] > 10.0 { 32768 } else { 8192 };
+        let psd = welch(&rec[axis], seg, DT_S);
         let corner = SPEED_MPS / p.scale_m[axis];
         let shape = |w: f64| {
             let x2 = (w / corner).powi(2);
@@ -112,9 +129,15 @@ fn dryden_v_and_w_spectra_follow_the_second_order_forms() {
         // The MIL-F-8785C v/w form is back at its DC level at ω = V/L (after a 12.5 % peak at
         // V/(√3 L)) and falls to half of it at ω = √(2+√5)·V/L ≈ 2.058·V/L.
         let at_corner = band_mean(&psd, corner / 1.1, corner * 1.1, |_, p| p) / dc;
-        assert!((at_corner - 1.0).abs() < 0.15, "axis {axis}: Φ(V/L)/Φ(0) = {at_corner}");
+        assert!(
+            (at_corner - 1.0).abs() < 0.15,
+            "axis {axis}: Φ(V/L)/Φ(0) = {at_corner}"
+        );
         let half = crossing(&psd, dc, 0.5, 1.2 * corner, 5.0 * corner);
         let expected = (2.0 + 5f64.sqrt()).sqrt() * corner;
+        eprintln!(
+            "axis {axis}: Φ(V/L)/Φ(0) = {at_corner:.3}, half power {half:.3} vs {expected:.3} rad/s"
+        );
         assert!(
             (half / expected - 1.0).abs() < 0.15,
             "axis {axis}: half power at {half:.3} rad/s, form says {expected:.3}"
@@ -159,7 +182,10 @@ fn the_frozen_field_at_the_hover_point_has_the_mil_f_8785c_intensities() {
         ("vertical", &down, p.sigma_mps[2]),
     ] {
         let sd = std_dev(x);
-        assert!((sd / want - 1.0).abs() < 0.10, "{name}: σ {sd:.3} vs {want:.3}");
+        assert!(
+            (sd / want - 1.0).abs() < 0.10,
+            "{name}: σ {sd:.3} vs {want:.3}"
+        );
     }
 }
 
@@ -170,6 +196,11 @@ fn different_seeds_give_different_turbulence_and_the_same_seed_the_same() {
     let b = record(p, 1000, 1);
     let c = record(p, 1000, 2);
     assert_eq!(a, b);
-    let diff: f64 = a[2].iter().zip(&c[2]).map(|(x, y)| (x - y).abs()).sum::<f64>() / 1000.0;
+    let diff: f64 = a[2]
+        .iter()
+        .zip(&c[2])
+        .map(|(x, y)| (x - y).abs())
+        .sum::<f64>()
+        / 1000.0;
     assert!(diff > 0.1, "mean |Δw| {diff}");
 }

@@ -310,18 +310,29 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
     .unwrap();
     let watcher = Context::new("test-watcher", &ns, None).unwrap();
     let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();
+    // Every estimate time the watcher saw, in arrival order.
+    let seen = std::cell::RefCell::new(Vec::<u64>::new());
+    let drain = || {
+        let mut any = false;
+        while let Ok(Some(e)) = estimates.receive() {
+            if e.wind_ned_mps.iter().all(|w| w.is_finite()) {
+                seen.borrow_mut().push(e.t_ns);
+                any = true;
+            }
+        }
+        any
+    };
     // Waits until an estimate arrives after `since`; the time it took.
     let next_estimate = |since: Instant, limit: Duration| -> Option<Duration> {
         while since.elapsed() < limit {
-            while let Ok(Some(e)) = estimates.receive() {
-                if e.wind_ned_mps.iter().all(|w| w.is_finite()) {
-                    return Some(since.elapsed());
-                }
+            if drain() {
+                return Some(since.elapsed());
             }
             std::thread::sleep(Duration::from_millis(5));
         }
         None
     };
+    let mut logger_killed_at_t = 0;
     assert!(next_estimate(Instant::now(), Duration::from_secs(10)).is_some(), "no estimate after start");
     // comm names are cut to 15 characters by the kernel.
     let names = [
@@ -335,7 +346,10 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         let before = children_of(supervisor.pid());
         let pid = *before.get(comm).unwrap_or_else(|| panic!("{service} is not running: {before:?}"));
         // Drain what is queued, then kill.
-        while let Ok(Some(_)) = estimates.receive() {}
+        drain();
+        if service == "logger" {
+            logger_killed_at_t = seen.borrow().last().copied().unwrap_or(0);
+        }
         // SAFETY: kill(2) on a process our own child started.
         unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
         let killed = Instant::now();
@@ -362,14 +376,29 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         }
         std::thread::sleep(Duration::from_millis(500));
     }
+    // Let the restarted logger write a while before everything stops.
+    std::thread::sleep(Duration::from_millis(1500));
     supervisor.signal(libc::SIGTERM);
     let mut supervisor = supervisor;
     assert_eq!(supervisor.wait_timeout(Duration::from_secs(10)), Ok(Some(0)));
     // The log of the killed logger opens and holds everything up to the kill; the restarted
     // logger went on in a new file.
+    // Everything up to the kill is there, except what the logger had not flushed yet (its
+    // flush interval is 0.5 s; allow one more for the chunk being written).
     let (first, damage) = read_capture_lenient(&log).unwrap();
     assert!(damage.is_some(), "a SIGKILLed logger cannot have finished its file");
-    assert!(first.on("/estimate/wind").count() > 1000, "{:?}", first.counts());
+    let logged: std::collections::BTreeSet<u64> =
+        first.messages::<WindEstimate>("/estimate/wind").iter().map(|e| e.t_ns).collect();
+    let first_logged = *logged.first().expect("the first log holds estimates");
+    let expected: Vec<u64> = seen
+        .borrow()
+        .iter()
+        .copied()
+        .filter(|t| *t >= first_logged && *t + 1_000_000_000 <= logger_killed_at_t)
+        .collect();
+    assert!(expected.len() > 200, "the logger ran for too short a time: {}", expected.len());
+    let missing: Vec<_> = expected.iter().filter(|t| !logged.contains(t)).collect();
+    assert!(missing.is_empty(), "{} estimates before the kill are not in the log: {:?}", missing.len(), &missing[..missing.len().min(5)]);
     let second = read_capture(&dir.path().join("live-0001.mcap")).unwrap();
     assert!(second.on("/estimate/wind").count() > 100, "{:?}", second.counts());
 }

@@ -6,7 +6,9 @@
 //!
 //! `sustained_wind_accuracy_on_every_scenario` (ignored: minutes) prints the table used to tune
 //! `estimator.toml`; `HELIWIND_TUNE_CONFIG=FILE` runs it with another configuration,
-//! `HELIWIND_TUNE_SEEDS=N` with N seeds, `HELIWIND_TUNE_SCENARIOS=a,b` on some scenarios.
+//! `HELIWIND_TUNE_SEEDS=N` with N seeds (from `HELIWIND_TUNE_FIRST_SEED`, default 1), `HELIWIND_TUNE_SCENARIOS=a,b` on some scenarios; `HELIWIND_TUNE_MODEL_CONSISTENT`,
+//! `HELIWIND_TUNE_MISMATCH_OFF=mass,derivatives,lag,gust`, `HELIWIND_TUNE_IDEAL_SENSORS` switch the truth mismatch or the sensor errors off and
+//! `HELIWIND_TUNE_TRACE=DIR` writes a CSV trace per run.
 
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::stage::Stage;
@@ -39,6 +41,10 @@ struct Accuracy {
     rejected: u64,
     non_finite_outputs: usize,
     converged_share: f64,
+    pitot_share: f64,
+    rejections: [u64; 5],
+    /// The mean N, E bias turned into body x, y at the mean heading, m/s.
+    bias_body_mps: [f64; 2],
 }
 
 /// Trailing means by time of a uniformly sampled (t, n, e) series at the grid instants.
@@ -67,6 +73,23 @@ fn direction_from_deg(n: f64, e: f64) -> f64 {
 
 fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s: Option<f64>) -> Accuracy {
     let mut scenario = Scenario::by_name(scenario_name).expect("scenario");
+    if std::env::var("HELIWIND_TUNE_MODEL_CONSISTENT").is_ok() {
+        scenario = scenario.model_consistent();
+    }
+    if let Ok(off) = std::env::var("HELIWIND_TUNE_MISMATCH_OFF") {
+        for part in off.split(',') {
+            match part {
+                "mass" => scenario.truth.mass_ratio = None,
+                "derivatives" => scenario.truth.derivative_spread = 0.0,
+                "lag" => scenario.truth.actuator_lag_s = [0.0; 4],
+                "gust" => {
+                    scenario.truth.gust_gain = [1.0; 3];
+                    scenario.truth.gust_lag_s = 0.0;
+                }
+                other => panic!("unknown mismatch part {other}"),
+            }
+        }
+    }
     if std::env::var("HELIWIND_TUNE_IDEAL_SENSORS").is_ok() {
         scenario = scenario.ideal_sensors();
     }
@@ -104,6 +127,7 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
         estimates: estimates.len(),
         reinitialisations: stage.counters().reinitialisations,
         rejected: stage.counters().rejected,
+        rejections: stage.filter().counters().rejections,
         ..Accuracy::default()
     };
     acc.non_finite_outputs = estimates
@@ -115,6 +139,24 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
         .count();
     acc.converged_share = estimates.iter().filter(|e| e.status & status::CONVERGED != 0).count() as f64
         / estimates.len().max(1) as f64;
+    acc.pitot_share = estimates.iter().filter(|e| e.status & status::PITOT_FUSED != 0).count() as f64
+        / estimates.len().max(1) as f64;
+    let (ms, mc) = estimates.iter().fold((0.0, 0.0), |(s, c), e| (s + e.euler_rad[2].sin(), c + e.euler_rad[2].cos()));
+    let heading = ms.atan2(mc);
+    if let Ok(dir) = std::env::var("HELIWIND_TUNE_TRACE") {
+        use std::io::Write as _;
+        let path = format!("{dir}/{scenario_name}-{seed}.csv");
+        let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        let mut ti = 0;
+        for e in estimates.iter().step_by(20) {
+            let t = e.t_ns as f64 * 1e-9;
+            while ti + 1 < truth.len() && truth[ti + 1].0 <= t {
+                ti += 1;
+            }
+            let tr = truth.get(ti).copied().unwrap_or((t, f64::NAN, f64::NAN));
+            writeln!(f, "{t},{},{},{},{},{},{},{}", e.wind_ned_mps[0], e.wind_ned_mps[1], tr.1, tr.2, e.euler_rad[2], e.air_velocity_body_mps[0], e.status).unwrap();
+        }
+    }
     let est: Vec<(f64, f64, f64)> = estimates
         .iter()
         .map(|e| (e.t_ns as f64 * 1e-9, e.wind_ned_mps[0], e.wind_ned_mps[1]))
@@ -164,6 +206,8 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
     acc.speed_rms_kt = (s2 / k).sqrt();
     acc.direction_rms_deg = (d2 / k).sqrt();
     acc.bias_ne_mps = [bn / k, be / k];
+    let (sh, ch) = heading.sin_cos();
+    acc.bias_body_mps = [ch * bn / k + sh * be / k, -sh * bn / k + ch * be / k];
     acc.mean_truth_speed_kt = ts / k;
     acc
 }
@@ -177,10 +221,10 @@ fn config() -> EstimatorConfig {
 
 fn print(a: &Accuracy) {
     eprintln!(
-        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  reinit {} rejected {} nan {} conv {:.2}",
+        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
         a.scenario, a.seed, a.speed_rms_kt, a.speed_max_kt, a.direction_rms_deg, a.direction_max_deg,
         a.bias_ne_mps[0], a.bias_ne_mps[1], a.instantaneous_rms_mps, a.mean_truth_speed_kt,
-        a.reinitialisations, a.rejected, a.non_finite_outputs, a.converged_share
+        a.bias_body_mps[0], a.bias_body_mps[1], a.pitot_share, a.reinitialisations, a.rejected, a.rejections, a.non_finite_outputs, a.converged_share
     );
 }
 
@@ -189,12 +233,13 @@ fn print(a: &Accuracy) {
 fn sustained_wind_accuracy_on_every_scenario() {
     let config = config();
     let seeds: u64 = std::env::var("HELIWIND_TUNE_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let first: u64 = std::env::var("HELIWIND_TUNE_FIRST_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
     let names = std::env::var("HELIWIND_TUNE_SCENARIOS").unwrap_or_else(|_| {
         "paper-closed,paper-open,model-consistent,calm,strong,gusty,heading-sweep,faults".into()
     });
     let mut all = Vec::new();
     for name in names.split(',') {
-        for seed in 1..=seeds {
+        for seed in first..first + seeds {
             let a = evaluate(name, seed, &config, None);
             print(&a);
             all.push(a);

@@ -26,6 +26,27 @@
 //! * [`config`]: the TOML configuration and its validation.
 //! * [`stage`]: `WindEstimate` → `WindReport`s at the report rate, by message time.
 //!
+//! # Choices (what an operator and a reviewer need to know)
+//!
+//! * **Time-weighted**, not sample-weighted: each estimate stands for the
+//!   interval since the previous estimate; an interval longer than 0.1 s is a
+//!   gap and carries no weight. `fill` is the covered share of the window,
+//!   and the moments are time averages over the covered part.
+//! * **One W0 per report**: every δWᵢ of a window uses the window's W0 at the
+//!   report time; body-axis σ are exact for it (running moments of
+//!   `[C·W, C_·N, C_·E]` per body axis, see [`wind`]).
+//! * **σ** is the standard deviation about the window mean of each rotated
+//!   component (the paper's moving variance), so a steady vertical wind or
+//!   a steady attitude-induced offset is not turbulence.
+//! * **Excluded** estimates (not converged, re-initialising) and rejected
+//!   ones (bad values) are not wind: they advance time, their intervals are
+//!   uncovered. A re-initialisation keeps the window (configurable).
+//! * **Fixed memory**: one ring of 64-byte samples for the longest window
+//!   at `max_input_rate_hz` (15 MB with the defaults); when it is full the
+//!   oldest sample is dropped early, counted and flagged.
+//! * **Time** is the estimates' `t_ns` only. A step back of up to 1 s is
+//!   rejected; a longer one is a clock restart and drops the history.
+//!
 //! # Report flags (`WindReport::flags`)
 //!
 //! | bit | name | meaning |

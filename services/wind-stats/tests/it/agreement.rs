@@ -1,6 +1,8 @@
 use heliwind_wind_stats::WindStatistics;
 use heliwind_wind_stats::flags;
 use heliwind_wind_stats::wind::{INTENSITY_BOUNDARIES_MPS, Quality, WindObservation, WindSummary};
+use std::f64::consts::PI;
+
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -37,7 +39,7 @@ fn step() -> impl Strategy<Value = Step> {
         quality,
         prop::bool::weighted(0.03),
         prop::array::uniform3(-1.0..1.0f64),
-        (-0.6..0.6f64, -0.6..0.6f64, -3.14..3.14f64),
+        (-0.6..0.6f64, -0.6..0.6f64, -PI..PI),
     )
         .prop_map(|(dt_ns, quality, broken, noise, (r, p, y))| Step {
             dt_ns,

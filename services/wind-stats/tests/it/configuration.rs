@@ -1,7 +1,8 @@
 use heliwind_wind_stats::WindStatsConfig;
 
 fn rejected(toml: &str) -> (Option<String>, String) {
-    let err = WindStatsConfig::from_toml_str(toml, "bad.toml").unwrap_err();
+    let err = WindStatsConfig::from_toml_str(toml, "bad.toml")
+        .expect_err("a bad configuration is rejected");
     (err.key().map(str::to_owned), err.to_string())
 }
 

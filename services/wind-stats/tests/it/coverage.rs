@@ -92,7 +92,7 @@ fn a_dropout_counts_only_while_it_is_inside_the_window() {
 fn not_converged_estimates_are_excluded_flagged_and_uncovered() {
     let mut stats = statistics(&[60.0], 400.0);
     let bad = |t: u64| {
-        if t >= 70 * S && t < 72 * S {
+        if (70 * S..72 * S).contains(&t) {
             Quality::NotConverged
         } else {
             Quality::Converged
@@ -205,4 +205,20 @@ fn a_full_ring_evicts_the_oldest_and_says_so() {
     for k in 0..3 {
         assert!((s.turbulence_std_body_mps[k].powi(2) - r.var_body[k]).abs() < 1e-9);
     }
+}
+
+#[test]
+fn flag_bits_are_the_documented_ones() {
+    assert_eq!(
+        [
+            flags::WINDOW_NOT_FULL,
+            flags::EXCLUDED_NOT_CONVERGED,
+            flags::CALM,
+            flags::NO_DATA,
+            flags::REINITIALISED,
+            flags::OVERFLOW,
+            flags::REJECTED,
+        ],
+        [1, 2, 4, 8, 16, 32, 64]
+    );
 }

@@ -23,7 +23,7 @@ use heliwind_wind_stats::{WindStatistics, WindStatsConfig};
 
 /// A validated configuration from TOML lines.
 pub fn config(toml: &str) -> WindStatsConfig {
-    WindStatsConfig::from_toml_str(toml, "test.toml").unwrap()
+    WindStatsConfig::from_toml_str(toml, "test.toml").expect("a valid test configuration")
 }
 
 /// Statistics over the given windows (primary first) with a generous ring.

@@ -23,6 +23,9 @@ pub struct Reference {
     pub flags: u32,
 }
 
+/// (weight inside the window in ns, W, C_I^B) of a used sample.
+type Used = (f64, [f64; 3], [[f64; 3]; 3]);
+
 fn valid(o: &WindObservation) -> bool {
     o.wind_ned_mps
         .iter()
@@ -53,8 +56,7 @@ pub fn reference(
     };
     let obs = &obs[first..];
 
-    // (weight inside the window in ns, W, C) of every used sample in the window.
-    let mut used = Vec::new();
+    let mut used: Vec<Used> = Vec::new();
     let mut flags = 0;
     for (i, o) in obs.iter().enumerate() {
         let t = o.t_ns as i128;
@@ -97,9 +99,7 @@ pub fn reference(
             ..Reference::default()
         };
     }
-    let mean = |f: &dyn Fn(&(f64, [f64; 3], [[f64; 3]; 3])) -> f64| {
-        used.iter().map(|u| u.0 * f(u)).sum::<f64>() / covered
-    };
+    let mean = |f: &dyn Fn(&Used) -> f64| used.iter().map(|u| u.0 * f(u)).sum::<f64>() / covered;
     let w0 = [mean(&|u| u.1[0]), mean(&|u| u.1[1])];
     let speed = w0[0].hypot(w0[1]);
     let calm = speed < calm_speed_mps || speed == 0.0;
@@ -110,9 +110,9 @@ pub fn reference(
     };
     let across = [-along[1], along[0], 0.0];
     let axes = [along, across, [0.0, 0.0, 1.0]];
-    let delta = |u: &(f64, [f64; 3], [[f64; 3]; 3])| [u.1[0] - w0[0], u.1[1] - w0[1], u.1[2]];
+    let delta = |u: &Used| [u.1[0] - w0[0], u.1[1] - w0[1], u.1[2]];
     let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let variance = |f: &dyn Fn(&(f64, [f64; 3], [[f64; 3]; 3])) -> f64| {
+    let variance = |f: &dyn Fn(&Used) -> f64| {
         let m = mean(f);
         mean(&|u| (f(u) - m).powi(2))
     };

@@ -18,7 +18,7 @@ fn transpose_times(c: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
 /// 20 s after the first window checks body and wind-axis σ within 2 %.
 fn check_known_turbulence(attitude: impl Fn(f64) -> [f64; 3]) {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let unit = Normal::new(0.0, 1.0).unwrap();
+    let unit = Normal::new(0.0, 1.0).expect("unit normal");
     let mut stats = statistics(&[60.0], 400.0);
     let dt_ns = S / RATE_HZ;
     // Per-sample wind-axis covariance C^T diag(σ²) C in NED, for the expected σ.
@@ -42,11 +42,11 @@ fn check_known_turbulence(attitude: impl Fn(f64) -> [f64; 3]) {
         }
         expected_ned_cov.push((t_ns, cov));
 
-        if t_ns >= 60 * S && t_ns % (20 * S) == 0 {
+        if t_ns >= 60 * S && t_ns.is_multiple_of(20 * S) {
             checks += 1;
             let s = stats.summary(0);
-            for k in 0..3 {
-                let rel = s.turbulence_std_body_mps[k] / SIGMA_BODY[k] - 1.0;
+            for (k, (got, want)) in s.turbulence_std_body_mps.iter().zip(SIGMA_BODY).enumerate() {
+                let rel = got / want - 1.0;
                 assert!(rel.abs() < 0.02, "t {t_ns}: body axis {k}: {s:?}");
             }
             // Expected wind-axis σ: the window average of the per-sample covariances.

@@ -1,0 +1,143 @@
+use std::path::Path;
+
+use heliwind_report::{ReferenceChoice, ReportError, run_report, run_vibe};
+use heliwind_shared::capture::CaptureWriter;
+
+use crate::common::*;
+
+/// Checks the PNG signature and returns the IHDR width and height.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    assert!(bytes.len() > 5_000, "{} is suspiciously small", path.display());
+    (be(16), be(20))
+}
+
+fn write_log(path: &Path, seconds: f64, with_truth: bool) {
+    let truth = turbulent_wind(seconds, 51, wind_from(10.0, 135.0), [0.8, 0.8, 0.4], 1.0);
+    let est: Vec<[f64; 3]> = truth.iter().map(|w| rotate_horizontal(*w, 4.0)).collect();
+    let c = capture(&est, with_truth.then_some(truth.as_slice()), 0.3);
+    let mut w = CaptureWriter::create(path).unwrap();
+    for r in &c.records {
+        r.message.write_to(&mut w, &r.topic, r.publish_time).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn run_report_on_a_written_log_produces_the_summary_the_report_and_the_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("flight.mcap");
+    write_log(&log, 150.0, true);
+    let out = dir.path().join("report");
+    let r = run_report(&log, &out, ReferenceChoice::Auto).unwrap();
+    for name in ["summary.json", "report.md", "spectra.json"] {
+        assert!(out.join(name).is_file(), "{name}");
+    }
+    let expected = [
+        ("wind_time.png", (1000, 750)),
+        ("spectra_ned.png", (1000, 750)),
+        ("spectra_body.png", (1000, 750)),
+        ("sustained.png", (1000, 600)),
+        ("turbulence.png", (1000, 750)),
+        ("filter.png", (1000, 600)),
+        ("dial.png", (600, 640)),
+    ];
+    for (name, size) in expected {
+        assert_eq!(png_size(&out.join(name)), size, "{name}");
+        assert!(r.summary.plots.iter().any(|p| p == name), "{name}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["reference"]["kind"], "truth");
+    assert_eq!(json["schema"], "heliwind.report.v1");
+    let rms = json["sustained"][1]["direction_error_deg"]["rms"].as_f64().unwrap();
+    assert!((rms - 4.0).abs() < 0.3, "{rms}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for name in ["dial.png", "spectra_ned.png", "sustained.png"] {
+        assert!(md.contains(&format!("]({name})")), "{name} not embedded");
+    }
+    let h = r.headline();
+    assert!((2..=4).contains(&h.len()), "{h:?}");
+    assert!(h.iter().any(|l| l.contains("direction RMS 4.")), "{h:?}");
+    assert_eq!(r.files.len(), 10);
+}
+
+#[test]
+fn run_report_without_a_reference_writes_the_estimate_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("alone.mcap");
+    write_log(&log, 80.0, false);
+    let out = dir.path().join("out");
+    let r = run_report(&log, &out, ReferenceChoice::Auto).unwrap();
+    assert!(r.summary.reference.is_none());
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(text.contains("\"reference\": null"), "{text}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("No reference"));
+    assert_eq!(png_size(&out.join("spectra_ned.png")), (1000, 750));
+    assert_eq!(png_size(&out.join("dial.png")), (600, 640));
+}
+
+#[test]
+fn errors_name_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.mcap");
+    let e = run_report(&missing, dir.path(), ReferenceChoice::Auto).unwrap_err();
+    assert!(e.to_string().contains("nope.mcap"), "{e}");
+    // A capture without an estimate.
+    let raw = dir.path().join("raw.mcap");
+    let mut w = CaptureWriter::create(&raw).unwrap();
+    for imu in vibrating_imu(1.0, 1, 14.0, false) {
+        w.write("/sensors/imu", &imu).unwrap();
+    }
+    w.finish().unwrap();
+    let e = run_report(&raw, dir.path(), ReferenceChoice::Auto).unwrap_err();
+    assert!(matches!(e, ReportError::Analysis { .. }), "{e}");
+    assert!(e.to_string().contains("raw.mcap") && e.to_string().contains("/estimate/wind"), "{e}");
+    // Too short for the survey.
+    let e = run_vibe(&raw, dir.path()).unwrap_err();
+    assert!(e.to_string().contains("raw.mcap"), "{e}");
+}
+
+#[test]
+fn run_vibe_writes_the_spectra_plot_and_a_notch_config_that_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ground-run.mcap");
+    let mut w = CaptureWriter::create(&path).unwrap();
+    for imu in vibrating_imu(60.0, 61, 850.0 / 60.0, true) {
+        w.write("/sensors/imu", &imu).unwrap();
+    }
+    w.finish().unwrap();
+    let out = dir.path().join("vibe");
+    let s = run_vibe(&path, &out).unwrap();
+    assert_eq!(png_size(&out.join("vibe_spectra.png")), (1000, 750));
+    let config = heliwind_notch_filter::NotchConfig::load(&out.join("notch.toml")).unwrap();
+    assert_eq!(config.notches().len(), 2);
+    assert_eq!(config.nominal_rate_hz(), 200.0);
+    assert!(out.join("vibe.json").is_file());
+    assert_eq!(s.files, ["vibe_spectra.png", "notch.toml", "vibe.json"]);
+    let h = s.headline();
+    assert!((2..=4).contains(&h.len()), "{h:?}");
+    assert!(h.iter().any(|l| l.contains("14.17 Hz")), "{h:?}");
+}
+
+#[test]
+fn run_vibe_on_a_quiet_capture_writes_no_notch_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("quiet.mcap");
+    let mut w = CaptureWriter::create(&path).unwrap();
+    for imu in vibrating_imu(30.0, 62, 850.0 / 60.0, false) {
+        w.write("/sensors/imu", &imu).unwrap();
+    }
+    w.finish().unwrap();
+    let out = dir.path().join("vibe");
+    let s = run_vibe(&path, &out).unwrap();
+    assert!(s.notches.is_empty());
+    assert!(s.notch_toml.is_none());
+    assert!(!out.join("notch.toml").exists());
+    assert!(out.join("vibe_spectra.png").is_file());
+    assert!(s.headline().iter().any(|l| l.contains("no notch")));
+}
