@@ -123,7 +123,12 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     const SEED: u64 = 1;
     let scenario = heliwind_sim::Scenario::by_name(SCENARIO)
         .ok_or_else(|| anyhow::anyhow!("the built-in scenario `{SCENARIO}` is missing"))?;
-    let stem = a.out.file_stem().and_then(|s| s.to_str()).unwrap_or("heliwind-demo").to_owned();
+    let stem = a
+        .out
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("heliwind-demo")
+        .to_owned();
     let capture = a.out.with_file_name(format!("{stem}.capture.mcap"));
     let vehicle_path = a.out.with_file_name(format!("{stem}.vehicle.toml"));
     let report_dir = a.out.with_file_name(format!("{stem}-report"));
@@ -141,8 +146,9 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
         vehicle_path.display()
     );
     let sim_vehicle = Vehicle::default_r50()?;
-    let summary = heliwind_sim::write_capture(&scenario, &sim_vehicle, SEED, scenario.duration_s, &capture)
-        .with_context(|| format!("simulating `{SCENARIO}` into {}", capture.display()))?;
+    let summary =
+        heliwind_sim::write_capture(&scenario, &sim_vehicle, SEED, scenario.duration_s, &capture)
+            .with_context(|| format!("simulating `{SCENARIO}` into {}", capture.display()))?;
     println!(
         "  simulated `{SCENARIO}` (seed {SEED}): {:.0} s, {} messages → {}",
         scenario.duration_s,
@@ -159,8 +165,9 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     };
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
-    let report = heliwind_report::run_report(&a.out, &report_dir, heliwind_report::ReferenceChoice::Auto)
-        .with_context(|| format!("reporting on {}", a.out.display()))?;
+    let report =
+        heliwind_report::run_report(&a.out, &report_dir, heliwind_report::ReferenceChoice::Auto)
+            .with_context(|| format!("reporting on {}", a.out.display()))?;
     println!("  accuracy against truth ({}):", report_dir.display());
     for line in report.headline() {
         println!("    {line}");
@@ -169,7 +176,11 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
 }
 pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     let out = a.out.unwrap_or_else(|| {
-        let stem = a.capture.file_stem().and_then(|s| s.to_str()).unwrap_or("capture");
+        let stem = a
+            .capture
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("capture");
         a.capture.with_file_name(format!("{stem}.log.mcap"))
     });
     let plan = ReplayPlan {
@@ -191,16 +202,24 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
 pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     if a.list {
         for s in heliwind_sim::scenarios() {
-            println!("{:<16} {}\n{:<16} for: {}", s.name, s.description, "", s.purpose);
+            println!(
+                "{:<16} {}\n{:<16} for: {}",
+                s.name, s.description, "", s.purpose
+            );
         }
         return Ok(());
     }
     let (Some(name), Some(out)) = (a.scenario, a.out) else {
-        bail!(BadInput("heliwind sim needs SCENARIO and --out (or --list)".into()));
+        bail!(BadInput(
+            "heliwind sim needs SCENARIO and --out (or --list)".into()
+        ));
     };
     let scenario = heliwind_sim::Scenario::by_name(&name).ok_or_else(|| {
         let names: Vec<_> = heliwind_sim::scenarios().iter().map(|s| s.name).collect();
-        BadInput(format!("unknown scenario `{name}` (known: {})", names.join(", ")))
+        BadInput(format!(
+            "unknown scenario `{name}` (known: {})",
+            names.join(", ")
+        ))
     })?;
     let vehicle = Vehicle::load_or_default(a.vehicle.as_deref())?;
     let duration_s = match a.minutes {
@@ -227,9 +246,8 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
 /// A report error caused by the input (an unreadable log, a missing topic) is the user's: exit 2.
 fn report_error(e: heliwind_report::ReportError) -> anyhow::Error {
     match e {
-        heliwind_report::ReportError::Capture(_) | heliwind_report::ReportError::Analysis { .. } => {
-            BadInput(e.to_string()).into()
-        }
+        heliwind_report::ReportError::Capture(_)
+        | heliwind_report::ReportError::Analysis { .. } => BadInput(e.to_string()).into(),
         other => other.into(),
     }
 }

@@ -63,7 +63,12 @@ fn resources(pid: u32) -> Resources {
     {
         let fields: Vec<&str> = stat[close + 1..].split_whitespace().collect();
         // utime and stime are fields 14 and 15 of stat(5), i.e. 11 and 12 after the comm.
-        let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        let ticks = |i: usize| {
+            fields
+                .get(i)
+                .and_then(|v| v.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
         // SAFETY: sysconf has no preconditions.
         let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
         r.cpu_s = (ticks(11) + ticks(12)) / hz;
@@ -193,8 +198,11 @@ fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, Pa
             bail!(BadInput(format!("{file}: key `{key}`: must be a table")));
         };
         let path = dir.join(format!("{key}.toml"));
-        std::fs::write(&path, toml::to_string(&t).context("encoding a service config")?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(
+            &path,
+            toml::to_string(&t).context("encoding a service config")?,
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
         out.insert(key, path);
     }
     Ok(out)
@@ -206,8 +214,18 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
     let capture = read_capture(&plan.capture)?;
     capture.require_raw_inputs(&plan.capture.display().to_string())?;
-    let first_t = capture.records.iter().map(|r| r.log_time).min().unwrap_or(0);
-    let last_t = capture.records.iter().map(|r| r.log_time).max().unwrap_or(0);
+    let first_t = capture
+        .records
+        .iter()
+        .map(|r| r.log_time)
+        .min()
+        .unwrap_or(0);
+    let last_t = capture
+        .records
+        .iter()
+        .map(|r| r.log_time)
+        .max()
+        .unwrap_or(0);
     drop(capture);
 
     let namespace = format!("hwr{}", std::process::id());
@@ -219,11 +237,19 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     let summary_path = work.path().join("bridge-summary.json");
     let latency_path = work.path().join("estimator-latency.json");
     let common = |service: &str| -> Vec<String> {
-        let mut a = vec!["--namespace".into(), namespace.clone(), "--log".into(), "warn".into()];
+        let mut a = vec![
+            "--namespace".into(),
+            namespace.clone(),
+            "--log".into(),
+            "warn".into(),
+        ];
         if let Some(c) = configs.get(service) {
             a.extend(["--config".into(), c.display().to_string()]);
         }
-        if let (Some(v), true) = (&plan.vehicle, ["notch-filter", "estimator"].contains(&service)) {
+        if let (Some(v), true) = (
+            &plan.vehicle,
+            ["notch-filter", "estimator"].contains(&service),
+        ) {
             a.extend(["--vehicle".into(), v.display().to_string()]);
         }
         a
@@ -234,10 +260,17 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     for service in CONSUMERS {
         let mut args = common(service);
         if service == "logger" {
-            args.extend(["--out".into(), plan.out.display().to_string(), "--overwrite".into()]);
+            args.extend([
+                "--out".into(),
+                plan.out.display().to_string(),
+                "--overwrite".into(),
+            ]);
         }
         if service == "estimator" {
-            args.extend(["--latency-report".into(), latency_path.display().to_string()]);
+            args.extend([
+                "--latency-report".into(),
+                latency_path.display().to_string(),
+            ]);
         }
         services.start(service, &args)?;
     }
@@ -311,7 +344,10 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
             services.stop(service, Duration::from_secs(2));
         }
         if bridge_status.code() == Some(2) {
-            bail!(BadInput(format!("sensor-bridge rejected {}", plan.capture.display())));
+            bail!(BadInput(format!(
+                "sensor-bridge rejected {}",
+                plan.capture.display()
+            )));
         }
         bail!("sensor-bridge failed ({bridge_status})");
     }
@@ -352,7 +388,11 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     let log = &outcome.log;
     let counts = log.counts();
     let vehicle_s = outcome.bridge["vehicle_s"].as_f64().unwrap_or(0.0);
-    println!("heliwind replay: {} → {}", plan.capture.display(), plan.out.display());
+    println!(
+        "heliwind replay: {} → {}",
+        plan.capture.display(),
+        plan.out.display()
+    );
     println!(
         "  {:.1} s of flight in {:.1} s ({:.1}× real time)",
         vehicle_s,
@@ -394,7 +434,10 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     if l.is_object() {
         println!(
             "  latency IMU ingest → estimate published: p50 {} ms, p99 {} ms, max {:.3} ms ({} steps)",
-            l["p50_ms"], l["p99_ms"], l["max_ms"].as_f64().unwrap_or(0.0), l["samples"]
+            l["p50_ms"],
+            l["p99_ms"],
+            l["max_ms"].as_f64().unwrap_or(0.0),
+            l["samples"]
         );
     }
     println!("  per service: CPU time (share of one core over the run), peak RSS");
@@ -488,17 +531,23 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         }
         a
     };
-    let mut set: Vec<Supervised> = ["logger", "wind-stats", "estimator", "notch-filter", "sensor-bridge"]
-        .into_iter()
-        .map(|name| Supervised {
-            name,
-            args: args_of(name),
-            child: None,
-            restarts: 0,
-            next_start: Instant::now(),
-            started_at: Instant::now(),
-        })
-        .collect();
+    let mut set: Vec<Supervised> = [
+        "logger",
+        "wind-stats",
+        "estimator",
+        "notch-filter",
+        "sensor-bridge",
+    ]
+    .into_iter()
+    .map(|name| Supervised {
+        name,
+        args: args_of(name),
+        child: None,
+        restarts: 0,
+        next_start: Instant::now(),
+        started_at: Instant::now(),
+    })
+    .collect();
     tracing::info!(namespace = %plan.namespace, "supervising the live service set (Ctrl-C stops)");
     while !ipc::signals::stop_requested() {
         for s in &mut set {

@@ -229,9 +229,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
 
     /// Closes the current chunk so that everything written so far survives a crash.
     pub fn flush(&mut self) -> Result<(), CaptureError> {
-        self.inner
-            .flush()
-            .map_err(|e| mcap_error(&self.file, 0, e))
+        self.inner.flush().map_err(|e| mcap_error(&self.file, 0, e))
     }
 
     /// Writes the summary, indexes and footer.
@@ -248,23 +246,23 @@ impl<W: Write + Seek> CaptureWriter<W> {
             *seq = seq.wrapping_add(1);
             return Ok(out);
         }
-        let schema_id = match self.schemas.get(T::SCHEMA_NAME) {
-            Some(id) => *id,
-            None => {
-                let schema = serde_json::to_vec_pretty(&<T as Message>::schema_json()).map_err(|e| {
-                    CaptureError::Io {
-                        file: self.file.clone(),
-                        source: std::io::Error::other(e),
-                    }
-                })?;
-                let id = self
-                    .inner
-                    .add_schema(T::SCHEMA_NAME, "jsonschema", &schema)
-                    .map_err(|e| mcap_error(&self.file, 0, e))?;
-                self.schemas.insert(T::SCHEMA_NAME, id);
-                id
-            }
-        };
+        let schema_id =
+            match self.schemas.get(T::SCHEMA_NAME) {
+                Some(id) => *id,
+                None => {
+                    let schema = serde_json::to_vec_pretty(&<T as Message>::schema_json())
+                        .map_err(|e| CaptureError::Io {
+                            file: self.file.clone(),
+                            source: std::io::Error::other(e),
+                        })?;
+                    let id = self
+                        .inner
+                        .add_schema(T::SCHEMA_NAME, "jsonschema", &schema)
+                        .map_err(|e| mcap_error(&self.file, 0, e))?;
+                    self.schemas.insert(T::SCHEMA_NAME, id);
+                    id
+                }
+            };
         let id = self
             .inner
             .add_channel(schema_id, topic, "json", &BTreeMap::new())

@@ -163,7 +163,10 @@ mod tests {
     fn unknown_key_is_named_with_its_table() {
         let err = parse_toml::<Raw>("a = 1.0\n[table]\nb = 2\nc = 3\n", "x.toml").unwrap_err();
         assert_eq!(err.key(), Some("table.c"), "{err}");
-        assert!(err.to_string().starts_with("x.toml: key `table.c`"), "{err}");
+        assert!(
+            err.to_string().starts_with("x.toml: key `table.c`"),
+            "{err}"
+        );
     }
 
     #[test]

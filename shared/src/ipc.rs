@@ -42,8 +42,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{
-    PortFactory,
-    CallbackProgression, FileName, FilePath, NodeName, SemanticString, ServiceName,
+    CallbackProgression, FileName, FilePath, NodeName, PortFactory, SemanticString, ServiceName,
     SignalHandlingMode, WaitSetBuilder, ipc,
 };
 
@@ -227,14 +226,17 @@ impl core::fmt::Debug for Context {
 
 impl Context {
     /// Joins the pipeline of `namespace` as `service`, after removing what dead processes left.
-    pub fn new(service: &str, namespace: &str, iox2_config: Option<&Path>) -> Result<Self, IpcError> {
+    pub fn new(
+        service: &str,
+        namespace: &str,
+        iox2_config: Option<&Path>,
+    ) -> Result<Self, IpcError> {
         let config = namespace_config(namespace, iox2_config)?;
         let cleaned = remove_stale_resources(&config);
         if cleaned > 0 {
             tracing::info!(cleaned, "removed the resources of dead processes");
         }
-        let node_name =
-            NodeName::new(service).map_err(|e| open_err("node", service, e))?;
+        let node_name = NodeName::new(service).map_err(|e| open_err("node", service, e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
@@ -257,7 +259,8 @@ impl Context {
         topic: Topic<T>,
     ) -> Result<(PubSubFactory<T>, EventFactory), IpcError> {
         let name = topic.name();
-        let service_name: ServiceName = name.try_into().map_err(|e| open_err("service", name, e))?;
+        let service_name: ServiceName =
+            name.try_into().map_err(|e| open_err("service", name, e))?;
         let q = topic.spec.qos;
         let pubsub = self
             .node
@@ -287,7 +290,9 @@ impl Context {
             Ok(p) => p,
             Err(_) => {
                 // A dead publisher may still hold the slot: clean up and try once more.
-                let _ = self.node.blocking_cleanup_dead_nodes(Duration::from_millis(50));
+                let _ = self
+                    .node
+                    .blocking_cleanup_dead_nodes(Duration::from_millis(50));
                 pubsub
                     .publisher_builder()
                     .create()
@@ -318,7 +323,9 @@ impl Context {
         let port = match pubsub.subscriber_builder().create() {
             Ok(p) => p,
             Err(_) => {
-                let _ = self.node.blocking_cleanup_dead_nodes(Duration::from_millis(50));
+                let _ = self
+                    .node
+                    .blocking_cleanup_dead_nodes(Duration::from_millis(50));
                 pubsub
                     .subscriber_builder()
                     .create()

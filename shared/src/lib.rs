@@ -8,10 +8,10 @@
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
 //! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes.
 
-pub mod config;
-pub mod messages;
-pub mod vehicle;
 pub mod capture;
-pub mod topics;
-pub mod ipc;
 pub mod cli;
+pub mod config;
+pub mod ipc;
+pub mod messages;
+pub mod topics;
+pub mod vehicle;

@@ -81,7 +81,14 @@ mod nullable {
 
 /// What every heliwind message type provides: its contract schema name and its common header.
 pub trait Message:
-    ZeroCopySend + Copy + Default + core::fmt::Debug + Serialize + DeserializeOwned + JsonSchema + 'static
+    ZeroCopySend
+    + Copy
+    + Default
+    + core::fmt::Debug
+    + Serialize
+    + DeserializeOwned
+    + JsonSchema
+    + 'static
 {
     /// Schema name of the contract (`heliwind.Imu`, …), also the MCAP schema name.
     const SCHEMA_NAME: &'static str;
@@ -99,8 +106,8 @@ pub trait Message:
 
     /// The JSON Schema (draft 2020-12) of this type, generated from the type.
     fn schema_json() -> serde_json::Value {
-        let mut schema = serde_json::to_value(schemars::schema_for!(Self))
-            .unwrap_or(serde_json::Value::Null);
+        let mut schema =
+            serde_json::to_value(schemars::schema_for!(Self)).unwrap_or(serde_json::Value::Null);
         if let Some(object) = schema.as_object_mut() {
             object.insert("title".into(), Self::SCHEMA_NAME.into());
         }
@@ -134,7 +141,9 @@ macro_rules! message {
 }
 
 /// Inertial measurement: body rates and specific force at the IMU (`/sensors/imu`, `/filtered/imu`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Imu.v1")]
 #[repr(C)]
 pub struct Imu {
@@ -158,7 +167,9 @@ pub struct Imu {
 message!(Imu, "heliwind.Imu", 72);
 
 /// INS/GPS solution: attitude, CG velocity and position (`/sensors/ins`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Ins.v1")]
 #[repr(C)]
 pub struct Ins {
@@ -186,7 +197,9 @@ pub struct Ins {
 message!(Ins, "heliwind.Ins", 96);
 
 /// Air data from the Pitot tube (`/sensors/air`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Air.v1")]
 #[repr(C)]
 pub struct Air {
@@ -210,7 +223,9 @@ pub struct Air {
 message!(Air, "heliwind.Air", 40);
 
 /// Total control signals as commanded by the flight control system (`/fcs/controls`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Controls.v1")]
 #[repr(C)]
 pub struct Controls {
@@ -230,7 +245,9 @@ pub struct Controls {
 message!(Controls, "heliwind.Controls", 56);
 
 /// Air velocity from a ground anemometer, already rotated into NED (`/reference/anemometer`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Anemometer.v1")]
 #[repr(C)]
 pub struct Anemometer {
@@ -250,7 +267,9 @@ pub struct Anemometer {
 message!(Anemometer, "heliwind.Anemometer", 48);
 
 /// Simulator truth: the wind at the vehicle's CG (`/truth/wind`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.TruthWind.v1")]
 #[repr(C)]
 pub struct TruthWind {
@@ -274,7 +293,9 @@ pub struct TruthWind {
 message!(TruthWind, "heliwind.TruthWind", 72);
 
 /// Simulator truth: the total vehicle state (`/truth/state`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.TruthState.v1")]
 #[repr(C)]
 pub struct TruthState {
@@ -302,7 +323,9 @@ pub struct TruthState {
 message!(TruthState, "heliwind.TruthState", 168);
 
 /// The estimator's output, once per filter step (`/estimate/wind`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.WindEstimate.v1")]
 #[repr(C)]
 pub struct WindEstimate {
@@ -373,7 +396,9 @@ pub mod status {
 pub const ESTIMATOR_STATE_MAX: usize = 24;
 
 /// The estimator's full state and its 1σ (`/estimate/state`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.EstimatorState.v1")]
 #[repr(C)]
 pub struct EstimatorState {
@@ -399,7 +424,9 @@ pub struct EstimatorState {
 message!(EstimatorState, "heliwind.EstimatorState", 416);
 
 /// What the operator sees: sustained wind and turbulence over a trailing window (`/wind/report`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.WindReport.v1")]
 #[repr(C)]
 pub struct WindReport {
@@ -452,7 +479,9 @@ pub struct WindReport {
 message!(WindReport, "heliwind.WindReport", 136);
 
 /// Liveness and counters of one service, 1 Hz (`/health/<service>`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Health.v1")]
 #[repr(C)]
 pub struct Health {
@@ -482,7 +511,9 @@ pub struct Health {
 message!(Health, "heliwind.Health", 80);
 
 /// Measured main-rotor speed (`/sensors/rotor`; a heliwind extension of the contract).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.RotorSpeed.v1")]
 #[repr(C)]
 pub struct RotorSpeed {
@@ -503,7 +534,9 @@ message!(RotorSpeed, "heliwind.RotorSpeed", 32);
 
 /// How far a service has got through its inputs (`/pipeline/progress/<service>`; a heliwind
 /// extension used to pace a replay by acknowledgement).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("heliwind.Progress.v1")]
 #[repr(C)]
 pub struct Progress {

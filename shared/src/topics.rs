@@ -176,7 +176,12 @@ topics! {
 }
 
 /// The raw input topics every capture holds.
-pub const RAW_INPUTS: [&str; 4] = ["/sensors/imu", "/sensors/ins", "/sensors/air", "/fcs/controls"];
+pub const RAW_INPUTS: [&str; 4] = [
+    "/sensors/imu",
+    "/sensors/ins",
+    "/sensors/air",
+    "/fcs/controls",
+];
 
 /// The health topic of a service.
 pub fn health_topic(service: &str) -> Option<Topic<Health>> {
@@ -238,7 +243,11 @@ mod tests {
     #[test]
     fn buffers_hold_five_seconds_at_the_nominal_rate() {
         for s in ALL {
-            assert!(s.qos.subscriber_buffer as f64 >= 5.0 * s.rate_hz, "{}", s.name);
+            assert!(
+                s.qos.subscriber_buffer as f64 >= 5.0 * s.rate_hz,
+                "{}",
+                s.name
+            );
         }
     }
 }

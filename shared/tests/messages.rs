@@ -25,9 +25,20 @@ fn check<T: Message + PartialEq>(msg: T) {
     }
     // Every field is typed and has a description with its unit.
     let props = schema["properties"].as_object().unwrap();
-    assert_eq!(props.len(), json.as_object().unwrap().len(), "{}", T::SCHEMA_NAME);
+    assert_eq!(
+        props.len(),
+        json.as_object().unwrap().len(),
+        "{}",
+        T::SCHEMA_NAME
+    );
     for (name, prop) in props {
-        assert!(prop.get("description").and_then(|d| d.as_str()).is_some_and(|d| !d.is_empty()), "{}.{name}", T::SCHEMA_NAME);
+        assert!(
+            prop.get("description")
+                .and_then(|d| d.as_str())
+                .is_some_and(|d| !d.is_empty()),
+            "{}.{name}",
+            T::SCHEMA_NAME
+        );
         assert!(prop.get("type").is_some(), "{}.{name}", T::SCHEMA_NAME);
     }
 }
@@ -66,7 +77,11 @@ proptest! {
 
 #[test]
 fn non_finite_floats_travel_as_null_and_come_back_as_nan() {
-    let imu = Imu { t_ns: 5, gyro_radps: [f64::NAN, 1.0, f64::INFINITY], ..Default::default() };
+    let imu = Imu {
+        t_ns: 5,
+        gyro_radps: [f64::NAN, 1.0, f64::INFINITY],
+        ..Default::default()
+    };
     let json = serde_json::to_value(imu).unwrap();
     assert_eq!(json["gyro_radps"], serde_json::json!([null, 1.0, null]));
     let validator = jsonschema::validator_for(&Imu::schema_json()).unwrap();
@@ -77,34 +92,57 @@ fn non_finite_floats_travel_as_null_and_come_back_as_nan() {
 
 #[test]
 fn seq_and_ingest_may_be_absent_but_data_fields_may_not() {
-    let ok: Air = serde_json::from_str(r#"{"t_ns": 7, "airspeed_mps": 3.5, "density_kgpm3": 0}"#).unwrap();
+    let ok: Air =
+        serde_json::from_str(r#"{"t_ns": 7, "airspeed_mps": 3.5, "density_kgpm3": 0}"#).unwrap();
     assert_eq!((ok.seq, ok.ingest_ns, ok.t_ns), (0, 0, 7));
-    let unknown_fields_are_ignored: Air =
-        serde_json::from_str(r#"{"t_ns": 7, "airspeed_mps": 3.5, "density_kgpm3": 0, "vendor": 1}"#).unwrap();
+    let unknown_fields_are_ignored: Air = serde_json::from_str(
+        r#"{"t_ns": 7, "airspeed_mps": 3.5, "density_kgpm3": 0, "vendor": 1}"#,
+    )
+    .unwrap();
     assert_eq!(unknown_fields_are_ignored.airspeed_mps, 3.5);
 }
 
 #[test]
 fn a_message_lacking_a_field_is_rejected_naming_topic_and_field() {
     // Write a capture by hand whose IMU message lacks `accel_mps2`.
-    let mut w = mcap::WriteOptions::new().create(Cursor::new(Vec::new())).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
     let schema = serde_json::to_vec(&Imu::schema_json()).unwrap();
     let sid = w.add_schema("heliwind.Imu", "jsonschema", &schema).unwrap();
-    let cid = w.add_channel(sid, "/sensors/imu", "json", &BTreeMap::new()).unwrap();
-    let header = mcap::records::MessageHeader { channel_id: cid, sequence: 0, log_time: 1, publish_time: 1 };
-    w.write_to_known_channel(&header, br#"{"t_ns": 1, "gyro_radps": [0, 0, 0]}"#).unwrap();
+    let cid = w
+        .add_channel(sid, "/sensors/imu", "json", &BTreeMap::new())
+        .unwrap();
+    let header = mcap::records::MessageHeader {
+        channel_id: cid,
+        sequence: 0,
+        log_time: 1,
+        publish_time: 1,
+    };
+    w.write_to_known_channel(&header, br#"{"t_ns": 1, "gyro_radps": [0, 0, 0]}"#)
+        .unwrap();
     w.finish().unwrap();
     let bytes = w.into_inner().into_inner();
     let err = read_capture_bytes(&bytes, "bad.mcap").unwrap_err();
     let text = err.to_string();
     assert!(matches!(err, CaptureError::Decode { .. }), "{text}");
-    assert!(text.contains("bad.mcap") && text.contains("/sensors/imu") && text.contains("accel_mps2"), "{text}");
+    assert!(
+        text.contains("bad.mcap") && text.contains("/sensors/imu") && text.contains("accel_mps2"),
+        "{text}"
+    );
 }
 
 #[test]
 fn a_topic_with_the_wrong_schema_is_rejected() {
     let mut w = CaptureWriter::new(Cursor::new(Vec::new()), "mem").unwrap();
-    w.write("/sensors/imu", &Air { t_ns: 1, ..Default::default() }).unwrap();
+    w.write(
+        "/sensors/imu",
+        &Air {
+            t_ns: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let bytes = w.finish().unwrap().into_inner();
     let err = read_capture_bytes(&bytes, "wrong.mcap").unwrap_err();
     assert!(matches!(err, CaptureError::WrongSchema { .. }), "{err}");

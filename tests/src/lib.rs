@@ -11,7 +11,11 @@ use std::time::{Duration, Instant};
 pub fn unique_namespace(tag: &str) -> String {
     static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-    let tag: String = tag.chars().filter(|c| c.is_ascii_alphanumeric()).take(8).collect();
+    let tag: String = tag
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(8)
+        .collect();
     format!("t{}{}x{}", std::process::id(), tag, n)
 }
 
@@ -32,9 +36,15 @@ impl Proc {
     }
 
     /// Like [`Proc::start`], with extra environment variables.
-    pub fn start_with(program: &Path, args: &[&str], env: &[(&str, &str)]) -> std::io::Result<Proc> {
+    pub fn start_with(
+        program: &Path,
+        args: &[&str],
+        env: &[(&str, &str)],
+    ) -> std::io::Result<Proc> {
         let mut cmd = Command::new(program);
-        cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::inherit());
+        cmd.args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit());
         for (k, v) in env {
             cmd.env(k, v);
         }
@@ -76,7 +86,9 @@ impl Proc {
         loop {
             match self.child.try_wait() {
                 Ok(Some(status)) => return Ok(status.code()),
-                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
                 Ok(None) => return Err(format!("{} did not exit within {timeout:?}", self.name)),
                 Err(e) => return Err(e.to_string()),
             }
@@ -132,14 +144,24 @@ pub fn bin(name: &str) -> PathBuf {
     BUILT.get_or_init(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
-        cmd.current_dir(project_root()).args(["build", "--bins", "--quiet"]);
-        for p in ["heliwind", "heliwind-sensor-bridge", "heliwind-notch-filter", "heliwind-estimator", "heliwind-wind-stats", "heliwind-logger"] {
+        cmd.current_dir(project_root())
+            .args(["build", "--bins", "--quiet"]);
+        for p in [
+            "heliwind",
+            "heliwind-sensor-bridge",
+            "heliwind-notch-filter",
+            "heliwind-estimator",
+            "heliwind-wind-stats",
+            "heliwind-logger",
+        ] {
             cmd.args(["-p", p]);
         }
         if bin_dir().ends_with("release") {
             cmd.arg("--release");
         }
-        let status = cmd.status().expect("cannot run cargo to build the service binaries");
+        let status = cmd
+            .status()
+            .expect("cannot run cargo to build the service binaries");
         assert!(status.success(), "building the service binaries failed");
     });
     bin_dir().join(name)

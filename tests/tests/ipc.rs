@@ -38,7 +38,11 @@ fn every_message_type_crosses_processes_in_order() {
     for (topic, samples) in &by_topic {
         assert_eq!(samples.len(), 200, "{topic}");
         for (i, (t, seq)) in samples.iter().enumerate() {
-            assert_eq!((*t, *seq), (1000 + i as u64, i as u64), "{topic} sample {i}");
+            assert_eq!(
+                (*t, *seq),
+                (1000 + i as u64, i as u64),
+                "{topic} sample {i}"
+            );
         }
     }
 }
@@ -51,7 +55,11 @@ fn a_subscriber_survives_a_killed_publisher_and_hears_its_successor() {
     let mut sub = Proc::start(&probe(), &["sub", &ns, "1500"]).unwrap();
     let first = Proc::start(&probe(), &["pub", &ns, "100000", "2000"]).unwrap();
     let early = sub.collect_until(Duration::from_secs(20), |l| l.len() >= 13 * 20);
-    assert!(early.len() >= 13 * 20, "first publisher delivered {} samples", early.len());
+    assert!(
+        early.len() >= 13 * 20,
+        "first publisher delivered {} samples",
+        early.len()
+    );
     first.signal(libc::SIGKILL);
     drop(first);
     let mut second = Proc::start(&probe(), &["pub", &ns, "1500", "200"]).unwrap();
@@ -61,7 +69,10 @@ fn a_subscriber_survives_a_killed_publisher_and_hears_its_successor() {
     let by_topic = parse(&late);
     for (topic, samples) in &by_topic {
         // The successor numbers from 0 again: the subscriber saw it without being restarted.
-        assert!(samples.iter().any(|(_, seq)| *seq == 0), "{topic}: no sample of the new publisher");
+        assert!(
+            samples.iter().any(|(_, seq)| *seq == 0),
+            "{topic}: no sample of the new publisher"
+        );
         let last = samples.last().unwrap();
         assert_eq!(last.1, 1499, "{topic}");
     }

@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use heliwind_shared::capture::{AnyMessage, Capture, CaptureWriter, read_capture, read_capture_lenient};
+use heliwind_shared::capture::{
+    AnyMessage, Capture, CaptureWriter, read_capture, read_capture_lenient,
+};
 use heliwind_shared::messages::{Imu, Message, WindEstimate};
 use heliwind_tests::{Proc, bin, project_root, unique_namespace};
 
@@ -74,7 +76,11 @@ fn a_replay_logs_every_input_once_and_one_estimate_per_imu_sample() {
     let inputs = capture.counts();
     let logged = log.counts();
     for (topic, n) in &inputs {
-        assert_eq!(logged.get(topic), Some(n), "{topic}: every input exactly once");
+        assert_eq!(
+            logged.get(topic),
+            Some(n),
+            "{topic}: every input exactly once"
+        );
         // Exactly once: sensor-bridge numbers what it republishes 0, 1, 2, …
         let seqs: Vec<u64> = log
             .on(topic)
@@ -98,9 +104,21 @@ fn a_replay_logs_every_input_once_and_one_estimate_per_imu_sample() {
     assert_eq!(logged.get("/filtered/imu"), Some(&imu));
     let est = estimates(&log);
     assert_eq!(est.len(), imu, "one /estimate/wind per IMU sample");
-    assert!(est.iter().all(|e| e.wind_ned_mps.iter().all(|w| w.is_finite())));
-    for s in ["sensor-bridge", "notch-filter", "estimator", "wind-stats", "logger"] {
-        assert!(logged.get(&format!("/health/{s}")).is_some_and(|n| *n >= 1), "/health/{s}");
+    assert!(
+        est.iter()
+            .all(|e| e.wind_ned_mps.iter().all(|w| w.is_finite()))
+    );
+    for s in [
+        "sensor-bridge",
+        "notch-filter",
+        "estimator",
+        "wind-stats",
+        "logger",
+    ] {
+        assert!(
+            logged.get(&format!("/health/{s}")).is_some_and(|n| *n >= 1),
+            "/health/{s}"
+        );
     }
     assert!(logged.get("/wind/report").is_some_and(|n| *n >= 20));
 
@@ -118,10 +136,23 @@ fn a_replay_logs_every_input_once_and_one_estimate_per_imu_sample() {
         }
         s.map(|v| v / n)
     };
-    let e = mean(&mut est.iter().filter(|e| window(e.t_ns)).map(|e| e.wind_ned_mps));
-    let t = mean(&mut truth.iter().filter(|w| window(w.t_ns)).map(|w| w.wind_ned_mps));
+    let e = mean(
+        &mut est
+            .iter()
+            .filter(|e| window(e.t_ns))
+            .map(|e| e.wind_ned_mps),
+    );
+    let t = mean(
+        &mut truth
+            .iter()
+            .filter(|w| window(w.t_ns))
+            .map(|w| w.wind_ned_mps),
+    );
     let horizontal = ((e[0] - t[0]).powi(2) + (e[1] - t[1]).powi(2)).sqrt();
-    assert!(horizontal < 0.6, "10 s mean horizontal wind error {horizontal:.3} m/s (est {e:?}, truth {t:?})");
+    assert!(
+        horizontal < 0.6,
+        "10 s mean horizontal wind error {horizontal:.3} m/s (est {e:?}, truth {t:?})"
+    );
     assert!((e[2] - t[2]).abs() < 0.5, "vertical {e:?} vs {t:?}");
 }
 
@@ -152,7 +183,12 @@ fn two_max_replays_give_the_same_estimates_bit_for_bit() {
             serde_json::to_string(b).unwrap(),
             "estimate {i} differs between two runs"
         );
-        assert!(a.wind_ned_mps.iter().zip(b.wind_ned_mps).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(
+            a.wind_ned_mps
+                .iter()
+                .zip(b.wind_ned_mps)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
     }
 }
 
@@ -180,7 +216,11 @@ fn the_python_mcap_reader_opens_every_log_and_each_message_validates() {
 }
 
 /// Rewrites the committed capture through `edit` (which may drop or change records).
-fn edited_capture(dir: &Path, name: &str, mut edit: impl FnMut(&str, AnyMessage, usize) -> Option<AnyMessage>) -> PathBuf {
+fn edited_capture(
+    dir: &Path,
+    name: &str,
+    mut edit: impl FnMut(&str, AnyMessage, usize) -> Option<AnyMessage>,
+) -> PathBuf {
     let capture = read_capture(&data("paper-closed-30s.mcap")).unwrap();
     let path = dir.join(name);
     let mut w = CaptureWriter::create(&path).unwrap();
@@ -218,11 +258,20 @@ fn bad_captures_are_refused_with_status_2_and_name_the_problem() {
         *b = b.wrapping_mul(31).wrapping_add(7);
     }
     std::fs::write(&corrupt, &bytes).unwrap();
-    let missing = edited_capture(dir.path(), "missing.mcap", |topic, m, _| (topic != "/sensors/air").then_some(m));
+    let missing = edited_capture(dir.path(), "missing.mcap", |topic, m, _| {
+        (topic != "/sensors/air").then_some(m)
+    });
     let wrong_schema = {
         let path = dir.path().join("wrong-schema.mcap");
         let mut w = CaptureWriter::new(Cursor::new(Vec::new()), "mem").unwrap();
-        w.write("/sensors/imu", &heliwind_shared::messages::Air { t_ns: 1, ..Default::default() }).unwrap();
+        w.write(
+            "/sensors/imu",
+            &heliwind_shared::messages::Air {
+                t_ns: 1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         std::fs::write(&path, w.finish().unwrap().into_inner()).unwrap();
         path
     };
@@ -235,7 +284,11 @@ fn bad_captures_are_refused_with_status_2_and_name_the_problem() {
         let log = dir.path().join("never.mcap");
         let (status, stdout, stderr) = replay(path, &log);
         assert_eq!(status, Some(2), "{}: {stdout}\n{stderr}", path.display());
-        assert!(stderr.contains(needle), "{}: the error must name {needle}: {stderr}", path.display());
+        assert!(
+            stderr.contains(needle),
+            "{}: the error must name {needle}: {stderr}",
+            path.display()
+        );
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
@@ -262,21 +315,43 @@ fn nan_bursts_and_time_going_backwards_are_rejected_and_counted_not_fatal() {
     let log = read_capture(&log_path).unwrap();
     let est = estimates(&log);
     let imu: Vec<Imu> = read_capture(&path).unwrap().messages("/sensors/imu");
-    assert_eq!(est.len(), imu.len() - 20, "every valid IMU sample is a filter step");
-    assert!(est.iter().all(|e| e.wind_ned_mps.iter().chain(&e.wind_ned_std_mps).all(|w| w.is_finite())), "no NaN out");
+    assert_eq!(
+        est.len(),
+        imu.len() - 20,
+        "every valid IMU sample is a filter step"
+    );
+    assert!(
+        est.iter().all(|e| e
+            .wind_ned_mps
+            .iter()
+            .chain(&e.wind_ned_std_mps)
+            .all(|w| w.is_finite())),
+        "no NaN out"
+    );
 }
 
 /// The pids of the direct children of `parent`.
 fn children_of(parent: u32) -> BTreeMap<String, u32> {
     let mut out = BTreeMap::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else { return out };
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
     for e in entries.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
         // comm is in parentheses; ppid is the second field after it.
-        let Some(close) = stat.rfind(')') else { continue };
+        let Some(close) = stat.rfind(')') else {
+            continue;
+        };
         let comm = stat[stat.find('(').map_or(0, |i| i + 1)..close].to_owned();
-        let ppid = stat[close + 1..].split_whitespace().nth(1).and_then(|p| p.parse::<u32>().ok());
+        let ppid = stat[close + 1..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse::<u32>().ok());
         let state = stat[close + 1..].split_whitespace().next().unwrap_or("");
         if ppid == Some(parent) && state != "Z" {
             out.insert(comm, pid);
@@ -333,7 +408,10 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         None
     };
     let mut logger_killed_at_t = 0;
-    assert!(next_estimate(Instant::now(), Duration::from_secs(10)).is_some(), "no estimate after start");
+    assert!(
+        next_estimate(Instant::now(), Duration::from_secs(10)).is_some(),
+        "no estimate after start"
+    );
     // comm names are cut to 15 characters by the kernel.
     let names = [
         ("sensor-bridge", "heliwind-sensor"),
@@ -344,7 +422,9 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
     ];
     for (service, comm) in names {
         let before = children_of(supervisor.pid());
-        let pid = *before.get(comm).unwrap_or_else(|| panic!("{service} is not running: {before:?}"));
+        let pid = *before
+            .get(comm)
+            .unwrap_or_else(|| panic!("{service} is not running: {before:?}"));
         // Drain what is queued, then kill.
         drain();
         if service == "logger" {
@@ -358,12 +438,18 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         let during = children_of(supervisor.pid());
         for (other, c) in names {
             if other != service {
-                assert!(during.contains_key(c), "{other} died when {service} was killed: {during:?}");
+                assert!(
+                    during.contains_key(c),
+                    "{other} died when {service} was killed: {during:?}"
+                );
             }
         }
         let took = next_estimate(killed, Duration::from_secs(2))
             .unwrap_or_else(|| panic!("no estimate within 2 s after killing {service}"));
-        eprintln!("{service}: estimates again {:.0} ms after the kill", took.as_secs_f64() * 1e3);
+        eprintln!(
+            "{service}: estimates again {:.0} ms after the kill",
+            took.as_secs_f64() * 1e3
+        );
         // The supervisor restarted it.
         let deadline = Instant::now() + Duration::from_secs(3);
         loop {
@@ -371,7 +457,10 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
             if now.get(comm).is_some_and(|p| *p != pid) {
                 break;
             }
-            assert!(Instant::now() < deadline, "{service} was not restarted: {now:?}");
+            assert!(
+                Instant::now() < deadline,
+                "{service} was not restarted: {now:?}"
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
         std::thread::sleep(Duration::from_millis(500));
@@ -380,15 +469,24 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
     std::thread::sleep(Duration::from_millis(1500));
     supervisor.signal(libc::SIGTERM);
     let mut supervisor = supervisor;
-    assert_eq!(supervisor.wait_timeout(Duration::from_secs(10)), Ok(Some(0)));
+    assert_eq!(
+        supervisor.wait_timeout(Duration::from_secs(10)),
+        Ok(Some(0))
+    );
     // The log of the killed logger opens and holds everything up to the kill; the restarted
     // logger went on in a new file.
     // Everything up to the kill is there, except what the logger had not flushed yet (its
     // flush interval is 0.5 s; allow one more for the chunk being written).
     let (first, damage) = read_capture_lenient(&log).unwrap();
-    assert!(damage.is_some(), "a SIGKILLed logger cannot have finished its file");
-    let logged: std::collections::BTreeSet<u64> =
-        first.messages::<WindEstimate>("/estimate/wind").iter().map(|e| e.t_ns).collect();
+    assert!(
+        damage.is_some(),
+        "a SIGKILLed logger cannot have finished its file"
+    );
+    let logged: std::collections::BTreeSet<u64> = first
+        .messages::<WindEstimate>("/estimate/wind")
+        .iter()
+        .map(|e| e.t_ns)
+        .collect();
     let first_logged = *logged.first().expect("the first log holds estimates");
     let expected: Vec<u64> = seen
         .borrow()
@@ -396,9 +494,22 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         .copied()
         .filter(|t| *t >= first_logged && *t + 1_000_000_000 <= logger_killed_at_t)
         .collect();
-    assert!(expected.len() > 200, "the logger ran for too short a time: {}", expected.len());
+    assert!(
+        expected.len() > 200,
+        "the logger ran for too short a time: {}",
+        expected.len()
+    );
     let missing: Vec<_> = expected.iter().filter(|t| !logged.contains(t)).collect();
-    assert!(missing.is_empty(), "{} estimates before the kill are not in the log: {:?}", missing.len(), &missing[..missing.len().min(5)]);
+    assert!(
+        missing.is_empty(),
+        "{} estimates before the kill are not in the log: {:?}",
+        missing.len(),
+        &missing[..missing.len().min(5)]
+    );
     let second = read_capture(&dir.path().join("live-0001.mcap")).unwrap();
-    assert!(second.on("/estimate/wind").count() > 100, "{:?}", second.counts());
+    assert!(
+        second.on("/estimate/wind").count() > 100,
+        "{:?}",
+        second.counts()
+    );
 }

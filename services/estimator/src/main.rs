@@ -85,7 +85,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     let imu_topic = match config.inputs.imu.as_str() {
         "/filtered/imu" => topics::FILTERED_IMU,
         "/sensors/imu" => topics::SENSORS_IMU,
-        other => anyhow::bail!(BadInput(format!("estimator config: inputs.imu `{other}` is not an IMU topic"))),
+        other => anyhow::bail!(BadInput(format!(
+            "estimator config: inputs.imu `{other}` is not an IMU topic"
+        ))),
     };
     let granted = realtime::apply(&Realtime {
         lock_memory: args.lock_memory,
@@ -96,7 +98,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         tracing::warn!("real-time: {w}");
     }
 
-    let ctx = Context::new("estimator", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ctx = Context::new(
+        "estimator",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
     let imu = ctx.subscriber(imu_topic, !args.poll)?;
     let ins = ctx.subscriber(topics::SENSORS_INS, false)?;
     let air = ctx.subscriber(topics::SENSORS_AIR, false)?;
@@ -107,7 +113,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     let mut health = HealthReporter::new(&ctx)?;
     let mut inbox = Inbox::new();
     let mut counters = HealthCounters::default();
-    let mut latency = Latency { bins: vec![0; 10_000], max_ns: 0 };
+    let mut latency = Latency {
+        bins: vec![0; 10_000],
+        max_ns: 0,
+    };
 
     // The filter steps on IMU samples, so only the IMU wakes the loop; the other inputs are
     // drained on each wake-up, after the IMU (see `inbox`).
@@ -148,13 +157,19 @@ fn run(args: Args) -> anyhow::Result<()> {
         if let Some(s) = last {
             counters.t_ns = s.t_ns;
             counters.latency_from(s.ingest_ns);
-            progress.publish(Progress { t_ns: s.t_ns, ingest_ns: s.ingest_ns, processed: stage.counters().received, ..Default::default() })?;
+            progress.publish(Progress {
+                t_ns: s.t_ns,
+                ingest_ns: s.ingest_ns,
+                processed: stage.counters().received,
+                ..Default::default()
+            })?;
         }
         let c = stage.counters();
         counters.received = c.received;
         counters.rejected = c.rejected;
         counters.published = wind.published() + state.published();
-        counters.dropped = imu.dropped() + ins.dropped() + air.dropped() + controls.dropped() + inbox.refused();
+        counters.dropped =
+            imu.dropped() + ins.dropped() + air.dropped() + controls.dropped() + inbox.refused();
         if wake == Wake::Tick {
             health.tick(&counters)?;
         }
@@ -185,7 +200,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             "p99_ms": latency.quantile_ms(0.99),
             "max_ms": latency.max_ns as f64 * 1e-6,
         });
-        std::fs::write(path, report.to_string()).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, report.to_string())
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

@@ -40,7 +40,8 @@ pub fn apply(rt: &Realtime) -> Granted {
             g.memory_locked = true;
             prefault_stack();
         } else {
-            g.warnings.push(os_error("mlockall (memory stays pageable)"));
+            g.warnings
+                .push(os_error("mlockall (memory stays pageable)"));
         }
     }
     if let Some(priority) = rt.fifo_priority {
@@ -51,7 +52,8 @@ pub fn apply(rt: &Realtime) -> Granted {
         if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
             g.fifo = true;
         } else {
-            g.warnings.push(os_error("SCHED_FIFO (normal scheduling kept)"));
+            g.warnings
+                .push(os_error("SCHED_FIFO (normal scheduling kept)"));
         }
     }
     if let Some(cpu) = rt.cpu {
@@ -66,7 +68,8 @@ pub fn apply(rt: &Realtime) -> Granted {
         if rc == 0 {
             g.pinned = true;
         } else {
-            g.warnings.push(os_error(&format!("CPU affinity {cpu} (not pinned)")));
+            g.warnings
+                .push(os_error(&format!("CPU affinity {cpu} (not pinned)")));
         }
     }
     g

@@ -80,14 +80,22 @@ fn main() -> ExitCode {
 fn run(args: Args) -> anyhow::Result<()> {
     if let Some(broken) = &args.recover {
         let r = recover(broken, &args.out)?;
-        println!("recovered {} messages into {}", r.messages, args.out.display());
+        println!(
+            "recovered {} messages into {}",
+            r.messages,
+            args.out.display()
+        );
         if let Some(damage) = r.damage {
             println!("the input ended early: {damage}");
         }
         return Ok(());
     }
     ipc::signals::install().context("installing the signal handler")?;
-    let ctx = Context::new("logger", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ctx = Context::new(
+        "logger",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
     // The estimate is drained first: every raw sample it derives from was published before it,
     // so after a pass that logged estimate k, the raw inputs up to k are logged too.
     let estimate = ctx.subscriber(topics::ESTIMATE_WIND, true)?;
@@ -127,34 +135,46 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     tracing::info!(file = %log.current_path().display(), "logging");
 
-    let mut listeners: Vec<&Listener<iox::Service>> = taps.iter().filter_map(|t| t.listener()).collect();
+    let mut listeners: Vec<&Listener<iox::Service>> =
+        taps.iter().filter_map(|t| t.listener()).collect();
     listeners.extend(estimate.listener());
     let mut counters = HealthCounters::default();
     let mut processed = 0u64;
-    ipc::event_loop(&listeners, HealthReporter::tick_period(), |wake| -> anyhow::Result<Flow> {
-        let mut last_estimate = None;
-        while let Some(e) = estimate.receive()? {
-            log.log(estimate.topic().name(), &e.into(), mono_ns());
-            counters.latency_from(e.ingest_ns);
-            last_estimate = Some(e);
-            processed += 1;
-        }
-        for tap in &taps {
-            processed += tap.drain(&mut log)?;
-        }
-        if let Some(e) = last_estimate {
-            counters.t_ns = e.t_ns;
-            progress.publish(Progress { t_ns: e.t_ns, ingest_ns: e.ingest_ns, processed, ..Default::default() })?;
-        }
-        counters.received = processed;
-        counters.published = log.counters().written;
-        counters.dropped = taps.iter().map(|t| t.dropped()).sum::<u64>() + estimate.dropped() + log.counters().dropped;
-        log.maybe_flush(mono_ns());
-        if wake == Wake::Tick {
-            health.tick(&counters)?;
-        }
-        Ok(Flow::Continue)
-    })?;
+    ipc::event_loop(
+        &listeners,
+        HealthReporter::tick_period(),
+        |wake| -> anyhow::Result<Flow> {
+            let mut last_estimate = None;
+            while let Some(e) = estimate.receive()? {
+                log.log(estimate.topic().name(), &e.into(), mono_ns());
+                counters.latency_from(e.ingest_ns);
+                last_estimate = Some(e);
+                processed += 1;
+            }
+            for tap in &taps {
+                processed += tap.drain(&mut log)?;
+            }
+            if let Some(e) = last_estimate {
+                counters.t_ns = e.t_ns;
+                progress.publish(Progress {
+                    t_ns: e.t_ns,
+                    ingest_ns: e.ingest_ns,
+                    processed,
+                    ..Default::default()
+                })?;
+            }
+            counters.received = processed;
+            counters.published = log.counters().written;
+            counters.dropped = taps.iter().map(|t| t.dropped()).sum::<u64>()
+                + estimate.dropped()
+                + log.counters().dropped;
+            log.maybe_flush(mono_ns());
+            if wake == Wake::Tick {
+                health.tick(&counters)?;
+            }
+            Ok(Flow::Continue)
+        },
+    )?;
     // Stopping: take what is still queued, then close the file properly.
     while let Some(e) = estimate.receive()? {
         log.log(estimate.topic().name(), &e.into(), mono_ns());
@@ -166,6 +186,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     health.stopping();
     let file = log.current_path().display().to_string();
     let written = log.finish().with_context(|| format!("finishing {file}"))?;
-    tracing::info!(written = written.written, dropped = written.dropped, files = written.files, "log closed");
+    tracing::info!(
+        written = written.written,
+        dropped = written.dropped,
+        files = written.files,
+        "log closed"
+    );
     Ok(())
 }

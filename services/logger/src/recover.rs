@@ -44,15 +44,32 @@ mod tests {
         let path = dir.path().join("cut.mcap");
         let mut w = CaptureWriter::create(&path).unwrap();
         for i in 0..100u64 {
-            w.write("/sensors/imu", &Imu { t_ns: i, ..Default::default() }).unwrap();
+            w.write(
+                "/sensors/imu",
+                &Imu {
+                    t_ns: i,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
         }
         w.flush().unwrap();
         for i in 100..120u64 {
-            w.write("/sensors/imu", &Imu { t_ns: i, ..Default::default() }).unwrap();
+            w.write(
+                "/sensors/imu",
+                &Imu {
+                    t_ns: i,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
         }
         // Simulate the crash: the writer never finishes.
         std::mem::forget(w);
-        assert!(read_capture(&path).is_err(), "an unfinished file is not complete");
+        assert!(
+            read_capture(&path).is_err(),
+            "an unfinished file is not complete"
+        );
         let out = dir.path().join("fixed.mcap");
         let r = recover(&path, &out).unwrap();
         assert!(r.messages >= 100, "{r:?}");

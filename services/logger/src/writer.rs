@@ -16,8 +16,8 @@
 //! writer logs one clear error naming the file, stops writing, and counts every later message as
 //! dropped. The rest of the pipeline never notices: the logger keeps draining its subscribers.
 
-use std::io::BufWriter;
 use std::fs::File;
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter};

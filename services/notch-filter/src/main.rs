@@ -60,45 +60,49 @@ fn run(args: Args) -> anyhow::Result<()> {
     // filtered output does not depend on how the event loop batched them (replay determinism).
     let mut imu_batch: VecDeque<Imu> = VecDeque::with_capacity(4096);
     let mut rotor_queue: VecDeque<RotorSpeed> = VecDeque::with_capacity(256);
-    ipc::event_loop(&listeners, HealthReporter::tick_period(), |wake| -> anyhow::Result<Flow> {
-        while let Some(imu) = raw.receive()? {
-            imu_batch.push_back(imu);
-        }
-        while let Some(r) = rotor.receive()? {
-            if rotor_queue.len() < rotor_queue.capacity() {
-                rotor_queue.push_back(r);
+    ipc::event_loop(
+        &listeners,
+        HealthReporter::tick_period(),
+        |wake| -> anyhow::Result<Flow> {
+            while let Some(imu) = raw.receive()? {
+                imu_batch.push_back(imu);
             }
-        }
-        let mut last = None;
-        while let Some(imu) = imu_batch.pop_front() {
-            while rotor_queue.front().is_some_and(|r| r.t_ns <= imu.t_ns) {
-                if let Some(r) = rotor_queue.pop_front() {
-                    stage.on_rotor(&r);
+            while let Some(r) = rotor.receive()? {
+                if rotor_queue.len() < rotor_queue.capacity() {
+                    rotor_queue.push_back(r);
                 }
             }
-            filtered.publish(stage.process(&imu))?;
-            counters.latency_from(imu.ingest_ns);
-            last = Some(imu);
-        }
-        if let Some(imu) = last {
-            counters.t_ns = imu.t_ns;
-            progress.publish(Progress {
-                t_ns: imu.t_ns,
-                ingest_ns: imu.ingest_ns,
-                processed: raw.received(),
-                ..Default::default()
-            })?;
-        }
-        let c = stage.counters();
-        counters.received = raw.received() + rotor.received();
-        counters.published = filtered.published();
-        counters.dropped = raw.dropped() + rotor.dropped();
-        counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
-        if wake == Wake::Tick {
-            health.tick(&counters)?;
-        }
-        Ok(Flow::Continue)
-    })?;
+            let mut last = None;
+            while let Some(imu) = imu_batch.pop_front() {
+                while rotor_queue.front().is_some_and(|r| r.t_ns <= imu.t_ns) {
+                    if let Some(r) = rotor_queue.pop_front() {
+                        stage.on_rotor(&r);
+                    }
+                }
+                filtered.publish(stage.process(&imu))?;
+                counters.latency_from(imu.ingest_ns);
+                last = Some(imu);
+            }
+            if let Some(imu) = last {
+                counters.t_ns = imu.t_ns;
+                progress.publish(Progress {
+                    t_ns: imu.t_ns,
+                    ingest_ns: imu.ingest_ns,
+                    processed: raw.received(),
+                    ..Default::default()
+                })?;
+            }
+            let c = stage.counters();
+            counters.received = raw.received() + rotor.received();
+            counters.published = filtered.published();
+            counters.dropped = raw.dropped() + rotor.dropped();
+            counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
+            if wake == Wake::Tick {
+                health.tick(&counters)?;
+            }
+            Ok(Flow::Continue)
+        },
+    )?;
     // A last health sample, so that the log holds the final counters.
     health.publish(&counters, ipc::mono_ns())?;
     health.stopping();

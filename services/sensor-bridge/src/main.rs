@@ -36,7 +36,11 @@ struct Args {
     #[arg(long)]
     max: bool,
     /// Consumers to pace on (and to wait for before starting and at the end).
-    #[arg(long, value_delimiter = ',', default_value = "notch-filter,estimator,wind-stats,logger")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "notch-filter,estimator,wind-stats,logger"
+    )]
     pace_on: Vec<String>,
     /// How far (vehicle time) the bridge may run ahead of the slowest consumer in `--max`, ms.
     #[arg(long, default_value_t = 250)]
@@ -123,7 +127,12 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     ipc::signals::install().context("installing the signal handler")?;
-    let pace_on: Vec<String> = args.pace_on.iter().filter(|s| !s.is_empty()).cloned().collect();
+    let pace_on: Vec<String> = args
+        .pace_on
+        .iter()
+        .filter(|s| !s.is_empty())
+        .cloned()
+        .collect();
     let file = args.capture.display().to_string();
     let capture = read_capture(&args.capture)?;
     let offset: [f64; 3] = args
@@ -137,7 +146,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     drop(capture);
 
-    let ctx = Context::new("sensor-bridge", &args.service.namespace, args.service.iox2_config.as_deref())?;
+    let ctx = Context::new(
+        "sensor-bridge",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
     let ports = Ports::open(&ctx)?;
     let mut progress: Vec<Subscriber<Progress>> = Vec::new();
     for name in &pace_on {
@@ -160,10 +173,26 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..HealthCounters::default()
     };
     let published = if args.max {
-        publish_paced(&stream, &ports, &progress, &mut window, &mut health, &mut counters)?
+        publish_paced(
+            &stream,
+            &ports,
+            &progress,
+            &mut window,
+            &mut health,
+            &mut counters,
+        )?
     } else {
         let rate = args.rate.unwrap_or(1.0);
-        publish_timed(&stream, &ports, &progress, &mut window, &mut health, &mut counters, rate, args.follow_clock)?
+        publish_timed(
+            &stream,
+            &ports,
+            &progress,
+            &mut window,
+            &mut health,
+            &mut counters,
+            rate,
+            args.follow_clock,
+        )?
     };
     health.publish(&counters, mono_ns())?;
     health.stopping();
@@ -201,7 +230,10 @@ fn wait_for_consumers(
         let mut missing = Vec::new();
         for (topic, subscribers) in ports.subscribers() {
             let spec = topics::spec(topic).map(|s| s.subscribers).unwrap_or(&[]);
-            let needed = spec.iter().filter(|s| pace_on.iter().any(|p| p == *s)).count();
+            let needed = spec
+                .iter()
+                .filter(|s| pace_on.iter().any(|p| p == *s))
+                .count();
             if subscribers < needed {
                 missing.push(format!("{topic} has {subscribers} of {needed} subscribers"));
             }
@@ -218,13 +250,20 @@ fn wait_for_consumers(
             bail!("stopped while waiting for consumers");
         }
         if Instant::now() > deadline {
-            bail!("consumers did not connect within {} s: {}", args.connect_timeout_s, missing.join("; "));
+            bail!(
+                "consumers did not connect within {} s: {}",
+                args.connect_timeout_s,
+                missing.join("; ")
+            );
         }
         std::thread::sleep(Duration::from_millis(10));
     }
 }
 
-fn drain_progress(progress: &[Subscriber<Progress>], window: &mut AckWindow) -> Result<(), IpcError> {
+fn drain_progress(
+    progress: &[Subscriber<Progress>],
+    window: &mut AckWindow,
+) -> Result<(), IpcError> {
     for (i, sub) in progress.iter().enumerate() {
         while let Some(p) = sub.receive()? {
             window.heard(i, p.t_ns, mono_ns());
@@ -258,28 +297,36 @@ fn publish_paced(
         }
         return Ok(published);
     }
-    ipc::event_loop(&listeners, Duration::from_millis(20), |wake| -> anyhow::Result<Flow> {
-        drain_progress(progress, window)?;
-        while let Some(sample) = stream.samples.get(next) {
-            if !window.may_publish(sample.message.t_ns(), first_t, mono_ns()) {
-                break;
+    ipc::event_loop(
+        &listeners,
+        Duration::from_millis(20),
+        |wake| -> anyhow::Result<Flow> {
+            drain_progress(progress, window)?;
+            while let Some(sample) = stream.samples.get(next) {
+                if !window.may_publish(sample.message.t_ns(), first_t, mono_ns()) {
+                    break;
+                }
+                ports.publish(sample)?;
+                count(&mut published, sample);
+                counters.t_ns = sample.message.t_ns();
+                next += 1;
             }
-            ports.publish(sample)?;
-            count(&mut published, sample);
-            counters.t_ns = sample.message.t_ns();
-            next += 1;
-        }
-        counters.published = next as u64;
-        if wake == Wake::Tick {
-            health.tick(counters)?;
-        }
-        if next == stream.samples.len() && window.all_reached(last_t, mono_ns()) {
-            return Ok(Flow::Stop);
-        }
-        Ok(Flow::Continue)
-    })?;
+            counters.published = next as u64;
+            if wake == Wake::Tick {
+                health.tick(counters)?;
+            }
+            if next == stream.samples.len() && window.all_reached(last_t, mono_ns()) {
+                return Ok(Flow::Stop);
+            }
+            Ok(Flow::Continue)
+        },
+    )?;
     if next < stream.samples.len() {
-        tracing::warn!(published = next, total = stream.samples.len(), "stopped before the end of the capture");
+        tracing::warn!(
+            published = next,
+            total = stream.samples.len(),
+            "stopped before the end of the capture"
+        );
     }
     Ok(published)
 }
@@ -295,7 +342,9 @@ fn publish_timed(
     follow_clock: Option<u64>,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
     if !(rate.is_finite() && rate > 0.0) {
-        bail!(BadInput(format!("--rate must be a positive number, got {rate}")));
+        bail!(BadInput(format!(
+            "--rate must be a positive number, got {rate}"
+        )));
     }
     let first_t = stream.samples[0].message.t_ns();
     let start = follow_clock.unwrap_or_else(mono_ns);
@@ -326,7 +375,10 @@ fn publish_timed(
         counters.published += 1;
     }
     if skipped > 0 {
-        tracing::info!(skipped, "skipped the samples that were already past (restart)");
+        tracing::info!(
+            skipped,
+            "skipped the samples that were already past (restart)"
+        );
     }
     // Let the consumers finish what they have.
     let last_t = stream.last_imu_t_ns.unwrap_or(first_t);

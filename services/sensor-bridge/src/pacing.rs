@@ -129,7 +129,10 @@ mod tests {
     fn the_bridge_waits_for_the_slowest_consumer() {
         let mut w = AckWindow::new(&["a", "b"], 100 * MS, 2_000 * MS, 0);
         assert!(w.may_publish(50 * MS, 0, 0), "inside the first window");
-        assert!(!w.may_publish(150 * MS, 0, 1), "nobody has reached 50 ms yet");
+        assert!(
+            !w.may_publish(150 * MS, 0, 1),
+            "nobody has reached 50 ms yet"
+        );
         w.heard(0, 60 * MS, 2);
         assert!(!w.may_publish(150 * MS, 0, 3), "b is still at the start");
         w.heard(1, 55 * MS, 4);
@@ -141,7 +144,10 @@ mod tests {
         let mut w = AckWindow::new(&["a", "b"], 100 * MS, 2_000 * MS, 0);
         w.heard(0, 1_000 * MS, 10 * MS);
         assert!(!w.may_publish(1_000 * MS, 0, 100 * MS));
-        assert!(w.may_publish(1_000 * MS, 0, 3_000 * MS), "b has been silent for 3 s");
+        assert!(
+            w.may_publish(1_000 * MS, 0, 3_000 * MS),
+            "b has been silent for 3 s"
+        );
         assert_eq!(w.stalls(), 1);
         assert_eq!(w.stalled(), vec!["b"]);
         w.heard(1, 1_500 * MS, 3_100 * MS);

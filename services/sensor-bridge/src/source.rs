@@ -140,8 +140,15 @@ mod tests {
     fn a_pure_yaw_rate_with_a_forward_offset_is_corrected_sideways() {
         // INS 1 m ahead of the CG, yawing right at 1 rad/s, heading north: the INS point moves
         // east at 1 m/s more than the CG.
-        let mut ins = Ins { vel_ned_mps: [0.0, 1.0, 0.0], ..Default::default() };
+        let mut ins = Ins {
+            vel_ned_mps: [0.0, 1.0, 0.0],
+            ..Default::default()
+        };
         correct_ins_lever_arm(&mut ins, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
-        assert!(ins.vel_ned_mps.iter().all(|v| v.abs() < 1e-12), "{:?}", ins.vel_ned_mps);
+        assert!(
+            ins.vel_ned_mps.iter().all(|v| v.abs() < 1e-12),
+            "{:?}",
+            ins.vel_ned_mps
+        );
     }
 }

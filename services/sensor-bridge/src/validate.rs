@@ -148,15 +148,44 @@ mod tests {
     #[test]
     fn nan_time_reversal_and_spikes_are_rejected_with_their_reason() {
         let mut v = Validator::default();
-        let imu = |t, g: f64| AnyMessage::Imu(Imu { t_ns: t, gyro_radps: [g, 0.0, 0.0], accel_mps2: [0.0, 0.0, -9.81], ..Default::default() });
+        let imu = |t, g: f64| {
+            AnyMessage::Imu(Imu {
+                t_ns: t,
+                gyro_radps: [g, 0.0, 0.0],
+                accel_mps2: [0.0, 0.0, -9.81],
+                ..Default::default()
+            })
+        };
         assert_eq!(v.check("/sensors/imu", &imu(10, 0.1)), Ok(()));
-        assert_eq!(v.check("/sensors/imu", &imu(20, f64::NAN)), Err(Rejection::NonFinite));
-        assert_eq!(v.check("/sensors/imu", &imu(5, 0.1)), Err(Rejection::TimeNotIncreasing));
-        assert_eq!(v.check("/sensors/imu", &imu(10, 0.1)), Err(Rejection::TimeNotIncreasing));
-        assert_eq!(v.check("/sensors/imu", &imu(30, 1e6)), Err(Rejection::OutOfRange));
+        assert_eq!(
+            v.check("/sensors/imu", &imu(20, f64::NAN)),
+            Err(Rejection::NonFinite)
+        );
+        assert_eq!(
+            v.check("/sensors/imu", &imu(5, 0.1)),
+            Err(Rejection::TimeNotIncreasing)
+        );
+        assert_eq!(
+            v.check("/sensors/imu", &imu(10, 0.1)),
+            Err(Rejection::TimeNotIncreasing)
+        );
+        assert_eq!(
+            v.check("/sensors/imu", &imu(30, 1e6)),
+            Err(Rejection::OutOfRange)
+        );
         assert_eq!(v.check("/sensors/imu", &imu(40, 0.2)), Ok(()));
-        let air = |s| AnyMessage::Air(Air { t_ns: 1, airspeed_mps: s, density_kgpm3: 1.2, ..Default::default() });
-        assert_eq!(v.check("/sensors/air", &air(-1.0)), Err(Rejection::OutOfRange));
+        let air = |s| {
+            AnyMessage::Air(Air {
+                t_ns: 1,
+                airspeed_mps: s,
+                density_kgpm3: 1.2,
+                ..Default::default()
+            })
+        };
+        assert_eq!(
+            v.check("/sensors/air", &air(-1.0)),
+            Err(Rejection::OutOfRange)
+        );
         assert_eq!(v.check("/sensors/air", &air(3.0)), Ok(()));
     }
 }

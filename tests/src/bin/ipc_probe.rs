@@ -109,21 +109,22 @@ fn subscribe(ns: &str, count: u64) -> Result<(), String> {
     // Done when every topic has delivered the sample numbered COUNT-1 (of some publisher).
     let mut got = [false; 13];
     let started = Instant::now();
-    let result: Result<(), ipc::IpcError> = ipc::event_loop(&listeners, Duration::from_millis(100), |wake| {
-        macro_rules! drain { ($($i:tt),*) => { $(
+    let result: Result<(), ipc::IpcError> =
+        ipc::event_loop(&listeners, Duration::from_millis(100), |wake| {
+            macro_rules! drain { ($($i:tt),*) => { $(
             while let Some(m) = subs.$i.receive()? {
                 println!("{} {} {}", subs.$i.topic().name(), m.t_ns(), m.seq());
                 got[$i] |= m.seq() + 1 >= count;
             }
         )* }; }
-        drain!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12);
-        if got.iter().all(|g| *g) {
-            return Ok(Flow::Stop);
-        }
-        if wake == Wake::Tick && started.elapsed() > Duration::from_secs(20) {
-            return Err(ipc::IpcError::Wait("timed out".into()));
-        }
-        Ok(Flow::Continue)
-    });
+            drain!(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12);
+            if got.iter().all(|g| *g) {
+                return Ok(Flow::Stop);
+            }
+            if wake == Wake::Tick && started.elapsed() > Duration::from_secs(20) {
+                return Err(ipc::IpcError::Wait("timed out".into()));
+            }
+            Ok(Flow::Continue)
+        });
     result.map_err(|e| e.to_string())
 }
