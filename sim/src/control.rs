@@ -22,7 +22,7 @@ use rand_distr::StandardNormal;
 
 use crate::error::SimError;
 use crate::linalg;
-use crate::truth::N;
+use crate::truth::{N, wrap_pi};
 
 /// Number of states of the design model: 13 + position error (3) + its integral (3) + the
 /// integral of the heading error (1).
@@ -136,15 +136,6 @@ pub struct HoverController {
     limit: f64,
     stick: Option<Stick>,
     closed_loop_radius: f64,
-}
-
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
 }
 
 /// The LQR gain `K` (`u = −K e`) of the augmented hover model of `vehicle` for a loop period

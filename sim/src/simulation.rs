@@ -32,7 +32,7 @@ use crate::error::SimError;
 use crate::rng::{self, Stream};
 use crate::scenario::{KNOT_MPS, STEP_NS, Scenario, period_ns};
 use crate::sensors::{self, FaultAction, FaultInjector, ImuModel, Noise};
-use crate::truth::{self, ACT, GUST, N, POS, TruthModel};
+use crate::truth::{self, ACT, GUST, N, POS, TruthModel, wrap_pi};
 use crate::wind::WindField;
 
 /// One message of a simulated capture.
@@ -314,15 +314,6 @@ pub struct Simulation {
     trim_attitude: [f64; 2],
     trim_converged: bool,
     done: bool,
-}
-
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
 }
 
 fn add3(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {

@@ -165,6 +165,16 @@ pub fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// An angle wrapped to (−π, π], rad.
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI {
+        w + std::f64::consts::TAU
+    } else {
+        w
+    }
+}
+
 /// Specific gravity in body axes, Eq. 9.
 pub fn gravity_body(phi: f64, theta: f64) -> [f64; 3] {
     [

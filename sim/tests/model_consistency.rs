@@ -288,3 +288,43 @@ fn in_a_model_consistent_flight_the_accelerometer_reads_the_files_force_model() 
     // The flight is not trivially still: the perturbation force is well above rounding.
     assert!(largest_term > 0.05, "{largest_term}");
 }
+
+#[test]
+fn the_truth_controls_are_the_commands_delayed_by_the_vehicle_files_delays() {
+    let mut v = Vehicle::default_r50().unwrap();
+    v.delay_s = [0.02, 0.05, 0.05, 0.03];
+    let s = Scenario::by_name("paper-closed")
+        .unwrap()
+        .model_consistent();
+    let mut commands = std::collections::BTreeMap::new();
+    let mut acting = Vec::new();
+    let summary = heliwind_sim::simulate(&s, &v, 1, 30.0, &mut |sample| match sample {
+        Sample::Controls(m) => {
+            commands.insert(m.t_ns, m.controls);
+        }
+        Sample::TruthState(m) => acting.push((m.t_ns, m.controls)),
+        _ => {}
+    })
+    .unwrap();
+    assert!(
+        summary.position_error_max_m < 1.0,
+        "{}",
+        summary.position_error_max_m
+    );
+    let mut checked = 0;
+    for (t, u) in acting.iter().filter(|(t, _)| *t > 100_000_000) {
+        for ch in 0..CONTROLS {
+            let delay_ns = (v.delay_s[ch] * 1e9).round() as u64;
+            let (_, c) = commands.range(..=t - delay_ns).next_back().unwrap();
+            assert_eq!(u[ch], c[ch], "channel {ch} at {t}");
+        }
+        checked += 1;
+    }
+    assert!(checked > 1000);
+    // And the delay is visible: the acting lateral cyclic is not the latest command.
+    let differs = acting
+        .iter()
+        .filter(|(t, u)| commands.get(t).is_some_and(|c| c[1] != u[1]))
+        .count();
+    assert!(differs > acting.len() / 2, "{differs} of {}", acting.len());
+}
