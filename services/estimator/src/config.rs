@@ -314,7 +314,11 @@ fn numbers<const K: usize>(
     allow_zero: bool,
 ) -> Result<[f64; K], ConfigError> {
     let out: [f64; K] = values.try_into().map_err(|_| {
-        ConfigError::invalid(file, key, format!("needs {K} numbers, got {}", values.len()))
+        ConfigError::invalid(
+            file,
+            key,
+            format!("needs {K} numbers, got {}", values.len()),
+        )
     })?;
     config::require_finite(file, key, &out)?;
     for (i, v) in out.iter().enumerate() {
@@ -472,13 +476,36 @@ impl EstimatorConfig {
             numbers::<3>(file, "process_noise.wind", &q.wind, true)?,
         );
         let r = &raw.measurement_noise;
-        let gyro = numbers::<3>(file, "measurement_noise.gyro_std_radps", &r.gyro_std_radps, false)?;
-        let accel = numbers::<3>(file, "measurement_noise.accel_std_mps2", &r.accel_std_mps2, false)?;
-        let attitude =
-            numbers::<3>(file, "measurement_noise.attitude_std_rad", &r.attitude_std_rad, false)?;
-        let pitot = scalar(file, "measurement_noise.pitot_std_mps", r.pitot_std_mps, false)?;
-        let velocity =
-            numbers::<3>(file, "measurement_noise.velocity_std_mps", &r.velocity_std_mps, false)?;
+        let gyro = numbers::<3>(
+            file,
+            "measurement_noise.gyro_std_radps",
+            &r.gyro_std_radps,
+            false,
+        )?;
+        let accel = numbers::<3>(
+            file,
+            "measurement_noise.accel_std_mps2",
+            &r.accel_std_mps2,
+            false,
+        )?;
+        let attitude = numbers::<3>(
+            file,
+            "measurement_noise.attitude_std_rad",
+            &r.attitude_std_rad,
+            false,
+        )?;
+        let pitot = scalar(
+            file,
+            "measurement_noise.pitot_std_mps",
+            r.pitot_std_mps,
+            false,
+        )?;
+        let velocity = numbers::<3>(
+            file,
+            "measurement_noise.velocity_std_mps",
+            &r.velocity_std_mps,
+            false,
+        )?;
         let mut measurement_std = SVector::<f64, NZ>::zeros();
         for k in 0..3 {
             measurement_std[zidx::RATES + k] = gyro[k];
@@ -506,19 +533,36 @@ impl EstimatorConfig {
             gate(file, Group::Pitot, &g.pitot)?,
             gate(file, Group::Velocity, &g.velocity)?,
         ];
-        let ungated_after_start_s =
-            scalar(file, "gating.ungated_after_start_s", g.ungated_after_start_s, true)?;
+        let ungated_after_start_s = scalar(
+            file,
+            "gating.ungated_after_start_s",
+            g.ungated_after_start_s,
+            true,
+        )?;
 
-        let pitot_min_airspeed_mps =
-            scalar(file, "pitot.min_airspeed_mps", raw.pitot.min_airspeed_mps, true)?;
+        let pitot_min_airspeed_mps = scalar(
+            file,
+            "pitot.min_airspeed_mps",
+            raw.pitot.min_airspeed_mps,
+            true,
+        )?;
         let pitot_hysteresis_mps =
             scalar(file, "pitot.hysteresis_mps", raw.pitot.hysteresis_mps, true)?;
-        let converged_wind_std_mps =
-            scalar(file, "convergence.wind_std_mps", raw.convergence.wind_std_mps, false)?;
+        let converged_wind_std_mps = scalar(
+            file,
+            "convergence.wind_std_mps",
+            raw.convergence.wind_std_mps,
+            false,
+        )?;
 
         let stage = StageConfig {
             max_dt_s: scalar(file, "stage.max_dt_s", raw.stage.max_dt_s, false)?,
-            control_stale_s: scalar(file, "stage.control_stale_s", raw.stage.control_stale_s, false)?,
+            control_stale_s: scalar(
+                file,
+                "stage.control_stale_s",
+                raw.stage.control_stale_s,
+                false,
+            )?,
             max_measurement_age_s: scalar(
                 file,
                 "stage.max_measurement_age_s",

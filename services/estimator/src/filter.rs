@@ -12,9 +12,11 @@
 //! Beyond the paper (method.md §3), all of it counted, never a panic, never a NaN out:
 //! - Yaw means and innovations are circular (a mean near ±π does not average to 0).
 //! - χ² gating per measurement group on the group's own innovation covariance; a gate never
-//!   locks a group out: after `max_consecutive_rejections` rejections in a row the group is
-//!   fused until a sample passes again, and nothing is gated for `ungated_after_start_s` after
-//!   a (re)start.
+//!   locks a group out: after `max_consecutive_rejections` rejections in a row, a group that
+//!   measures states directly (rates, attitude, velocity) has those states reset to the
+//!   measurement (their covariance to P0, decoupled from the rest, so that the wind is not
+//!   dragged along), and the accelerometer or Pitot sample is fused; nothing is gated for
+//!   `ungated_after_start_s` after a (re)start.
 //! - The Pitot is fused only while the measured *and* the predicted airspeed are above the
 //!   minimum, with hysteresis (gating on the measurement alone keeps only the samples noise
 //!   lifted above the threshold and biases the estimate high).
@@ -151,7 +153,8 @@ pub struct FilterCounters {
     pub failures: u64,
     /// Samples rejected by the gate, per group.
     pub rejections: [u64; GROUPS],
-    /// Samples fused although the gate would reject them (the group had hit the cap), per group.
+    /// Samples the gate would reject that were used anyway because the group had hit the cap
+    /// (its states reset to them, or fused), per group.
     pub forced: [u64; GROUPS],
 }
 
@@ -296,8 +299,15 @@ impl WindFilter {
         };
         let keep = self.initialised && self.x().iter().all(|v| v.is_finite());
         let wind = keep.then(|| {
-            let mut cov = self.p().fixed_view::<3, 3>(idx::WIND, idx::WIND).into_owned();
-            let gap = if gap_s.is_finite() { gap_s.max(0.0) } else { 0.0 };
+            let mut cov = self
+                .p()
+                .fixed_view::<3, 3>(idx::WIND, idx::WIND)
+                .into_owned();
+            let gap = if gap_s.is_finite() {
+                gap_s.max(0.0)
+            } else {
+                0.0
+            };
             for k in 0..3 {
                 cov[(k, k)] += self.q_density[idx::WIND + k] * gap;
             }
@@ -324,7 +334,8 @@ impl WindFilter {
         let mut p = self.p0;
         if let Some((w, cov)) = wind {
             x.fixed_rows_mut::<3>(idx::WIND).copy_from(&w);
-            p.fixed_view_mut::<3, 3>(idx::WIND, idx::WIND).copy_from(&cov);
+            p.fixed_view_mut::<3, 3>(idx::WIND, idx::WIND)
+                .copy_from(&cov);
         }
         if self.ukf.reset(x, p).is_err() {
             return false;
@@ -415,6 +426,7 @@ impl WindFilter {
 
         let gating = self.since_start_s >= self.config.ungated_after_start_s;
         let mut active = [false; NZ];
+        let mut reset = [false; GROUPS];
         for group in Group::ALL {
             let g = group as usize;
             if !present[g] {
@@ -429,7 +441,14 @@ impl WindFilter {
                         true
                     } else if self.consecutive[g] >= self.config.max_consecutive_rejections {
                         self.counters.forced[g] += 1;
-                        true
+                        self.consecutive[g] = 0;
+                        match group {
+                            Group::Rates | Group::Attitude | Group::Velocity => {
+                                reset[g] = true;
+                                false
+                            }
+                            Group::Accel | Group::Pitot => true,
+                        }
                     } else {
                         self.consecutive[g] += 1;
                         self.counters.rejections[g] += 1;
@@ -453,7 +472,51 @@ impl WindFilter {
         report.nis_dof = u32::try_from(nis.dof).unwrap_or(u32::MAX);
         report.ins_fused = active[zidx::THETA] || active[zidx::VEL];
         report.pitot_fused = active[zidx::PITOT];
+        if reset.iter().any(|r| *r) {
+            self.reset_to_measurement(&reset, inputs)?;
+            report.ins_fused |= reset[Group::Attitude as usize] || reset[Group::Velocity as usize];
+        }
         Ok(())
+    }
+
+    /// Resets the states a group measures directly to its measurement, with their initial
+    /// covariance and no correlation with the other states.
+    fn reset_to_measurement(
+        &mut self,
+        groups: &[bool; GROUPS],
+        inputs: &StepInputs,
+    ) -> Result<(), UkfError> {
+        let mut x = *self.ukf.x();
+        let mut p = *self.ukf.p();
+        let set = |p: &mut SMatrix<f64, N, N>, first: usize| {
+            for i in first..first + 3 {
+                for j in 0..N {
+                    p[(i, j)] = 0.0;
+                    p[(j, i)] = 0.0;
+                }
+                p[(i, i)] = self.p0[(i, i)];
+            }
+        };
+        if groups[Group::Rates as usize] {
+            x.fixed_rows_mut::<3>(idx::P)
+                .copy_from(&inputs.imu.gyro_radps);
+            set(&mut p, idx::P);
+        }
+        if let Some(ins) = inputs.ins {
+            if groups[Group::Attitude as usize] {
+                x[idx::PHI] = ins.euler_rad.x;
+                x[idx::THETA] = ins.euler_rad.y;
+                x[idx::PSI] = wrap_pi(ins.euler_rad.z);
+                set(&mut p, idx::PHI);
+            }
+            if groups[Group::Velocity as usize] {
+                let c = dcm_inertial_to_body(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
+                x.fixed_rows_mut::<3>(idx::U)
+                    .copy_from(&(c * ins.vel_ned_mps));
+                set(&mut p, idx::U);
+            }
+        }
+        self.ukf.reset(x, p)
     }
 
     /// The Pitot fusion window with hysteresis, on the measured and the predicted airspeed.
@@ -499,4 +562,3 @@ pub fn group_mask(group: Group) -> [bool; NZ] {
     }
     mask
 }
-

@@ -89,6 +89,21 @@ fn run(args: Args) -> anyhow::Result<()> {
             "estimator config: inputs.imu `{other}` is not an IMU topic"
         ))),
     };
+    for (key, topic, expected) in [
+        ("inputs.ins", &config.inputs.ins, topics::SENSORS_INS.name()),
+        ("inputs.air", &config.inputs.air, topics::SENSORS_AIR.name()),
+        (
+            "inputs.controls",
+            &config.inputs.controls,
+            topics::FCS_CONTROLS.name(),
+        ),
+    ] {
+        if topic != expected {
+            anyhow::bail!(BadInput(format!(
+                "estimator config: {key} `{topic}`: the pipeline publishes this input only on `{expected}`"
+            )));
+        }
+    }
     let granted = realtime::apply(&Realtime {
         lock_memory: args.lock_memory,
         fifo_priority: args.rt_priority,

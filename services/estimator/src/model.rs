@@ -254,7 +254,11 @@ pub fn wrap_pi(angle: f64) -> f64 {
         return angle;
     }
     let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
-    if wrapped <= -PI { wrapped + 2.0 * PI } else { wrapped }
+    if wrapped <= -PI {
+        wrapped + 2.0 * PI
+    } else {
+        wrapped
+    }
 }
 
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -275,7 +279,8 @@ pub fn kinematic_jacobian(
     k.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(v0));
     // ∂(ω×(Iω))/∂ω = [ω]× I − [Iω]×.
     let d = skew(w0) * inertia - skew(&(inertia * w0));
-    k.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-(inertia_inv * d)));
+    k.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(-(inertia_inv * d)));
     k
 }
 
@@ -420,8 +425,7 @@ impl Model {
 
         // Accelerations of the linear model (aerodynamic part), per unit mass/inertia.
         let acc6 = self.a66a * x6 + self.a6h * xh + self.b6 * du;
-        let force =
-            self.force_trim + self.force_scale * Vector3::new(acc6[0], acc6[1], acc6[2]);
+        let force = self.force_trim + self.force_scale * Vector3::new(acc6[0], acc6[1], acc6[2]);
         let moment = self.moment_trim + self.inertia * Vector3::new(acc6[3], acc6[4], acc6[5]);
 
         let v_dot = -omega.cross(&v_b) + gravity_body(phi, theta) + force;

@@ -12,9 +12,11 @@
 //!   is older than `control_stale_s` at `t − τᵢ`, or when no control has arrived (the trim
 //!   controls are used then). The prediction holds the controls at the start of the
 //!   interval; the measurement prediction uses those at the IMU instant.
-//! - Validation: a NaN or infinity in any field, a time that does not increase per topic, a
-//!   negative airspeed or density: the sample is rejected, counted and flagged (status bit 8
-//!   on the next estimate), never propagated. An IMU interval longer than `max_dt_s`
+//! - Validation: a NaN or infinity in any field, an implausible magnitude (rates above
+//!   50 rad/s, specific force above 500 m/s², speeds above 200 m/s, |roll|, |yaw| above 2π,
+//!   |pitch| above π/2, |control| above 1000), a negative airspeed or density, a time that does
+//!   not increase per topic: the sample is rejected, counted and flagged (status bit 8 on the
+//!   next estimate), never propagated. An IMU interval longer than `max_dt_s`
 //!   re-initialises the filter from the latest INS sample keeping the wind (bits 8 and 16).
 //! - The filter initialises at the first IMU sample that has an INS sample at or before it;
 //!   until then nothing is published.
@@ -172,8 +174,18 @@ pub struct Stage {
 // The state message must hold the augmented state.
 const _: () = assert!(N <= ESTIMATOR_STATE_MAX);
 
+/// Plausibility limits of the inputs: a sample beyond them is as bad as a NaN.
+const MAX_RATE_RADPS: f64 = 50.0;
+const MAX_ACCEL_MPS2: f64 = 500.0;
+const MAX_SPEED_MPS: f64 = 200.0;
+const MAX_CONTROL: f64 = 1e3;
+
 fn finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
+}
+
+fn within(values: &[f64], limit: f64) -> bool {
+    values.iter().all(|v| v.is_finite() && v.abs() <= limit)
 }
 
 fn seconds_to_ns(s: f64) -> i128 {
@@ -236,7 +248,11 @@ impl Stage {
     /// An INS sample: validated and buffered until the IMU step that reaches it.
     pub fn on_ins(&mut self, ins: &Ins) {
         self.counters.received += 1;
-        let ok = finite(&ins.euler_rad) && finite(&ins.vel_ned_mps) && finite(&ins.pos_ned_m);
+        let [roll, pitch, yaw] = ins.euler_rad;
+        let ok = within(&[roll, yaw], 2.0 * std::f64::consts::PI)
+            && within(&[pitch], std::f64::consts::FRAC_PI_2)
+            && within(&ins.vel_ned_mps, MAX_SPEED_MPS)
+            && finite(&ins.pos_ned_m);
         if !ok || !Self::increasing(&mut self.last_ins_t, ins.t_ns) {
             self.reject();
             return;
@@ -251,7 +267,7 @@ impl Stage {
     /// A Pitot sample: validated and buffered until the IMU step that reaches it.
     pub fn on_air(&mut self, air: &Air) {
         self.counters.received += 1;
-        let ok = air.airspeed_mps.is_finite()
+        let ok = within(&[air.airspeed_mps], MAX_SPEED_MPS)
             && air.density_kgpm3.is_finite()
             && air.airspeed_mps >= 0.0
             && air.density_kgpm3 >= 0.0;
@@ -265,7 +281,7 @@ impl Stage {
     /// A control sample: validated and appended to the history.
     pub fn on_controls(&mut self, controls: &Controls) {
         self.counters.received += 1;
-        if !finite(&controls.controls)
+        if !within(&controls.controls, MAX_CONTROL)
             || !Self::increasing(&mut self.last_control_t, controls.t_ns)
         {
             self.reject();
@@ -292,7 +308,11 @@ impl Stage {
     }
 
     /// Takes a buffered measurement if the step at `t_ns` reaches it; drops it if too old.
-    fn take_due<T: Copy>(&mut self, pending: Option<(u64, T)>, t_ns: u64) -> (Option<(u64, T)>, Option<T>) {
+    fn take_due<T: Copy>(
+        &mut self,
+        pending: Option<(u64, T)>,
+        t_ns: u64,
+    ) -> (Option<(u64, T)>, Option<T>) {
         match pending {
             Some((t, v)) if t <= t_ns => {
                 if t_ns - t > self.max_age_ns {
@@ -309,7 +329,7 @@ impl Stage {
     /// An IMU sample: one filter step, and the outputs of that step.
     pub fn on_imu(&mut self, imu: &Imu) -> StageOutput {
         self.counters.received += 1;
-        if !finite(&imu.gyro_radps) || !finite(&imu.accel_mps2) {
+        if !within(&imu.gyro_radps, MAX_RATE_RADPS) || !within(&imu.accel_mps2, MAX_ACCEL_MPS2) {
             self.reject();
             return StageOutput::default();
         }
@@ -391,12 +411,12 @@ impl Stage {
         let produced = self.produced;
         self.produced += 1;
         let mut out = StageOutput::default();
-        if produced % u64::from(self.output.estimate_every) == 0 {
+        if produced.is_multiple_of(u64::from(self.output.estimate_every)) {
             out.estimate = Some(self.estimate(imu, &u_obs, &report, bits));
             self.pending_status = 0;
             self.counters.estimates += 1;
         }
-        if produced % u64::from(self.output.state_every) == 0 {
+        if produced.is_multiple_of(u64::from(self.output.state_every)) {
             out.state = Some(self.state(imu));
             self.counters.states += 1;
         }
@@ -439,5 +459,95 @@ impl Stage {
             }
         }
         msg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn the_control_history_interpolates_between_samples() {
+        let mut h = ControlHistory::new();
+        h.push(10 * MS, [0.0, 1.0, 2.0, 3.0]);
+        h.push(20 * MS, [1.0, 3.0, 2.0, 0.0]);
+        let stale = 200 * i128::from(MS);
+        let (v, s) = h.at(0, i128::from(15 * MS), stale).unwrap();
+        assert!((v - 0.5).abs() < 1e-12 && !s);
+        let (v, s) = h.at(1, i128::from(12 * MS), stale).unwrap();
+        assert!((v - 1.4).abs() < 1e-12 && !s);
+        // Exactly on a sample.
+        assert_eq!(h.at(3, i128::from(20 * MS), stale), Some((0.0, false)));
+        assert_eq!(h.at(3, i128::from(10 * MS), stale), Some((3.0, false)));
+    }
+
+    #[test]
+    fn the_control_history_holds_and_flags_outside_its_span() {
+        let mut h = ControlHistory::new();
+        assert_eq!(h.at(0, 0, 1), None);
+        h.push(100 * MS, [1.0; NU]);
+        h.push(110 * MS, [2.0; NU]);
+        let stale = 50 * i128::from(MS);
+        // Before the oldest sample: held, flagged.
+        assert_eq!(h.at(0, i128::from(90 * MS), stale), Some((1.0, true)));
+        assert_eq!(h.at(0, -5, stale), Some((1.0, true)));
+        // After the newest: held, flagged only once older than the staleness.
+        assert_eq!(h.at(0, i128::from(150 * MS), stale), Some((2.0, false)));
+        assert_eq!(h.at(0, i128::from(170 * MS), stale), Some((2.0, true)));
+    }
+
+    #[test]
+    fn the_control_history_keeps_the_newest_samples_when_full() {
+        let mut h = ControlHistory::new();
+        for k in 0..(CONTROL_HISTORY as u64 + 10) {
+            h.push(k * MS, [k as f64; NU]);
+        }
+        assert_eq!(h.len, CONTROL_HISTORY);
+        let newest = CONTROL_HISTORY as u64 + 9;
+        assert_eq!(
+            h.at(2, i128::from(newest * MS), 1),
+            Some((newest as f64, false))
+        );
+        // The oldest kept is sample 10; sample 5 fell out.
+        assert_eq!(h.at(2, i128::from(5 * MS), 1), Some((10.0, true)));
+        let (v, s) = h.at(2, i128::from(100 * MS + MS / 2), 1).unwrap();
+        assert!((v - 100.5).abs() < 1e-12 && !s);
+    }
+
+    #[test]
+    fn each_channel_gets_its_own_delay() {
+        let mut v = heliwind_shared::vehicle::Vehicle::default_r50().unwrap();
+        v.delay_s = [0.0, 0.02, 0.05, 0.1];
+        let config = EstimatorConfig::builtin().unwrap();
+        let mut stage = Stage::new(&v, &config).unwrap();
+        // A ramp: control = t in seconds on every channel, at 100 Hz.
+        for k in 0..=50u64 {
+            stage.on_controls(&Controls {
+                t_ns: k * 10 * MS,
+                controls: [k as f64 * 0.01; NU],
+                ..Controls::default()
+            });
+        }
+        let (u, stale) = stage.delayed_controls(455 * MS);
+        assert!(!stale);
+        // Channel 0 has no delay and the history ends at 0.5 s: interpolated at 0.455 s.
+        let expected = [0.455, 0.435, 0.405, 0.355];
+        for ch in 0..NU {
+            assert!(
+                (u[ch] - expected[ch]).abs() < 1e-12,
+                "channel {ch}: {}",
+                u[ch]
+            );
+        }
+        // Delayed beyond the start of the history: flagged.
+        let (_, stale) = stage.delayed_controls(60 * MS);
+        assert!(stale, "channel 3 needs t = −40 ms");
+        // No controls at all: trim, flagged.
+        let fresh = Stage::new(&v, &config).unwrap();
+        let (u, stale) = fresh.delayed_controls(MS);
+        assert!(stale);
+        assert_eq!(u, fresh.filter.model().trim_controls());
     }
 }

@@ -1,18 +1,20 @@
 //! The wind filter on model-consistent hovers: still air estimates zero wind, a constant wind
 //! from any direction is found, a heading through ±180° does not disturb it.
 
+// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use std::f64::consts::PI;
 
 use common::flight::{FlightSpec, Heading, fly, max_wind_error_after, mean_wind_after, run};
-use common::r50;
-use heliwind_estimator::config::EstimatorConfig;
+use common::{constant_wind_config, r50};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::messages::status;
 
 fn stage() -> Stage {
-    Stage::new(&r50(), &EstimatorConfig::builtin().unwrap()).unwrap()
+    Stage::new(&r50(), &constant_wind_config()).unwrap()
 }
 
 fn report(name: &str, est: &[heliwind_shared::messages::WindEstimate], truth: [f64; 3]) {
@@ -20,8 +22,18 @@ fn report(name: &str, est: &[heliwind_shared::messages::WindEstimate], truth: [f
         if let Some(e) = est.iter().find(|e| e.t_ns as f64 * 1e-9 >= t) {
             eprintln!(
                 "{name} t={t:5.1} wind=[{:6.3} {:6.3} {:6.3}] truth=[{:5.2} {:5.2} {:5.2}] std=[{:5.3} {:5.3} {:5.3}] status={} nis={:.1}/{}",
-                e.wind_ned_mps[0], e.wind_ned_mps[1], e.wind_ned_mps[2], truth[0], truth[1], truth[2],
-                e.wind_ned_std_mps[0], e.wind_ned_std_mps[1], e.wind_ned_std_mps[2], e.status, e.nis, e.nis_dof
+                e.wind_ned_mps[0],
+                e.wind_ned_mps[1],
+                e.wind_ned_mps[2],
+                truth[0],
+                truth[1],
+                truth[2],
+                e.wind_ned_std_mps[0],
+                e.wind_ned_std_mps[1],
+                e.wind_ned_std_mps[2],
+                e.status,
+                e.nis,
+                e.nis_dof
             );
         }
     }
@@ -36,11 +48,16 @@ fn hover_in_still_air_estimates_zero_wind() {
     assert!(out.estimates.len() > 7000);
     let err = max_wind_error_after(&out.estimates, [0.0; 3], 10.0);
     assert!(err < 0.2, "max error after 10 s: {err} m/s");
-    assert!(out.estimates.iter().all(|e| e.status & status::REINITIALISED == 0 || e.t_ns == out.estimates[0].t_ns));
+    assert!(
+        out.estimates
+            .iter()
+            .all(|e| e.status & status::REINITIALISED == 0 || e.t_ns == out.estimates[0].t_ns)
+    );
 }
 
 #[test]
-fn a_constant_five_metre_per_second_wind_from_each_of_eight_directions_is_found_in_thirty_seconds() {
+fn a_constant_five_metre_per_second_wind_from_each_of_eight_directions_is_found_in_thirty_seconds()
+{
     for k in 0..8 {
         let from = k as f64 * PI / 4.0;
         // A wind from `from` moves the air towards from + π.
@@ -48,9 +65,17 @@ fn a_constant_five_metre_per_second_wind_from_each_of_eight_directions_is_found_
         let flight = fly(&FlightSpec::hover(r50(), 45.0, wind, 0.0, 10 + k));
         let mut stage = stage();
         let out = run(&mut stage, &flight.messages);
-        report(&format!("from {:3.0}", from.to_degrees()), &out.estimates, wind);
+        report(
+            &format!("from {:3.0}", from.to_degrees()),
+            &out.estimates,
+            wind,
+        );
         let err = max_wind_error_after(&out.estimates, wind, 30.0);
-        assert!(err < 0.2, "wind from {:.0}°: max error after 30 s {err} m/s", from.to_degrees());
+        assert!(
+            err < 0.2,
+            "wind from {:.0}°: max error after 30 s {err} m/s",
+            from.to_degrees()
+        );
     }
 }
 
@@ -77,7 +102,10 @@ fn a_heading_through_plus_minus_180_degrees_does_not_disturb_the_estimate() {
     let err = max_wind_error_after(&out.estimates, wind, 25.0);
     assert!(err < 0.25, "max error through the sweep: {err} m/s");
     let mean = mean_wind_after(&out.estimates, 25.0);
-    assert!((mean[0] - wind[0]).abs() < 0.1 && (mean[1] - wind[1]).abs() < 0.1, "{mean:?}");
+    assert!(
+        (mean[0] - wind[0]).abs() < 0.1 && (mean[1] - wind[1]).abs() < 0.1,
+        "{mean:?}"
+    );
     // The estimated yaw follows the truth across the wrap.
     for e in out.estimates.iter().filter(|e| e.t_ns as f64 * 1e-9 > 25.0) {
         let (_, x) = flight.truth.iter().find(|(t, _)| *t == e.t_ns).unwrap();

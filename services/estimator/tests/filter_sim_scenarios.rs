@@ -10,6 +10,9 @@
 //! `HELIWIND_TUNE_MISMATCH_OFF=mass,derivatives,lag,gust`, `HELIWIND_TUNE_IDEAL_SENSORS` switch the truth mismatch or the sensor errors off and
 //! `HELIWIND_TUNE_TRACE=DIR` writes a CSV trace per run.
 
+// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
+#![allow(clippy::unwrap_used)]
+
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::stage::Stage;
 use heliwind_notch_filter::config::NotchConfig;
@@ -36,7 +39,6 @@ struct Accuracy {
     /// RMS of the instantaneous horizontal error, m/s.
     instantaneous_rms_mps: f64,
     mean_truth_speed_kt: f64,
-    estimates: usize,
     reinitialisations: u64,
     rejected: u64,
     non_finite_outputs: usize,
@@ -61,7 +63,10 @@ fn trailing_means(series: &[(f64, f64, f64)], grid: &[f64]) -> Vec<Option<(f64, 
             let hi = series.partition_point(|s| s.0 <= t);
             (hi > lo + 10).then(|| {
                 let k = (hi - lo) as f64;
-                ((prefix[hi].0 - prefix[lo].0) / k, (prefix[hi].1 - prefix[lo].1) / k)
+                (
+                    (prefix[hi].0 - prefix[lo].0) / k,
+                    (prefix[hi].1 - prefix[lo].1) / k,
+                )
             })
         })
         .collect()
@@ -71,7 +76,12 @@ fn direction_from_deg(n: f64, e: f64) -> f64 {
     (-e).atan2(-n).to_degrees().rem_euclid(360.0)
 }
 
-fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s: Option<f64>) -> Accuracy {
+fn evaluate(
+    scenario_name: &str,
+    seed: u64,
+    config: &EstimatorConfig,
+    duration_s: Option<f64>,
+) -> Accuracy {
     let mut scenario = Scenario::by_name(scenario_name).expect("scenario");
     if std::env::var("HELIWIND_TUNE_MODEL_CONSISTENT").is_ok() {
         scenario = scenario.model_consistent();
@@ -116,7 +126,9 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
         Sample::Air(m) => stage.on_air(&m),
         Sample::Controls(m) => stage.on_controls(&m),
         Sample::Rotor(m) => notch.on_rotor(&m),
-        Sample::TruthWind(m) => truth.push((m.t_ns as f64 * 1e-9, m.wind_ned_mps[0], m.wind_ned_mps[1])),
+        Sample::TruthWind(m) => {
+            truth.push((m.t_ns as f64 * 1e-9, m.wind_ned_mps[0], m.wind_ned_mps[1]))
+        }
         _ => {}
     })
     .unwrap();
@@ -124,7 +136,6 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
     let mut acc = Accuracy {
         scenario: scenario_name.to_owned(),
         seed,
-        estimates: estimates.len(),
         reinitialisations: stage.counters().reinitialisations,
         rejected: stage.counters().rejected,
         rejections: stage.filter().counters().rejections,
@@ -133,15 +144,31 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
     acc.non_finite_outputs = estimates
         .iter()
         .filter(|e| {
-            let v = [e.wind_ned_mps, e.wind_ned_std_mps, e.euler_rad, e.wind_body_mps, e.air_velocity_body_mps, e.aero_force_mps2, e.aero_moment_nm];
+            let v = [
+                e.wind_ned_mps,
+                e.wind_ned_std_mps,
+                e.euler_rad,
+                e.wind_body_mps,
+                e.air_velocity_body_mps,
+                e.aero_force_mps2,
+                e.aero_moment_nm,
+            ];
             !(v.iter().flatten().all(|x| x.is_finite()) && e.nis.is_finite())
         })
         .count();
-    acc.converged_share = estimates.iter().filter(|e| e.status & status::CONVERGED != 0).count() as f64
+    acc.converged_share = estimates
+        .iter()
+        .filter(|e| e.status & status::CONVERGED != 0)
+        .count() as f64
         / estimates.len().max(1) as f64;
-    acc.pitot_share = estimates.iter().filter(|e| e.status & status::PITOT_FUSED != 0).count() as f64
+    acc.pitot_share = estimates
+        .iter()
+        .filter(|e| e.status & status::PITOT_FUSED != 0)
+        .count() as f64
         / estimates.len().max(1) as f64;
-    let (ms, mc) = estimates.iter().fold((0.0, 0.0), |(s, c), e| (s + e.euler_rad[2].sin(), c + e.euler_rad[2].cos()));
+    let (ms, mc) = estimates.iter().fold((0.0, 0.0), |(s, c), e| {
+        (s + e.euler_rad[2].sin(), c + e.euler_rad[2].cos())
+    });
     let heading = ms.atan2(mc);
     if let Ok(dir) = std::env::var("HELIWIND_TUNE_TRACE") {
         use std::io::Write as _;
@@ -154,7 +181,18 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
                 ti += 1;
             }
             let tr = truth.get(ti).copied().unwrap_or((t, f64::NAN, f64::NAN));
-            writeln!(f, "{t},{},{},{},{},{},{},{}", e.wind_ned_mps[0], e.wind_ned_mps[1], tr.1, tr.2, e.euler_rad[2], e.air_velocity_body_mps[0], e.status).unwrap();
+            writeln!(
+                f,
+                "{t},{},{},{},{},{},{},{}",
+                e.wind_ned_mps[0],
+                e.wind_ned_mps[1],
+                tr.1,
+                tr.2,
+                e.euler_rad[2],
+                e.air_velocity_body_mps[0],
+                e.status
+            )
+            .unwrap();
         }
     }
     let est: Vec<(f64, f64, f64)> = estimates
@@ -186,7 +224,9 @@ fn evaluate(scenario_name: &str, seed: u64, config: &EstimatorConfig, duration_s
     let tm = trailing_means(&truth, &grid);
     let (mut s2, mut d2, mut k, mut bn, mut be, mut ts) = (0.0, 0.0, 0usize, 0.0, 0.0, 0.0);
     for (e, t) in em.iter().zip(&tm) {
-        let (Some((en, ee)), Some((tn, te))) = (e, t) else { continue };
+        let (Some((en, ee)), Some((tn, te))) = (e, t) else {
+            continue;
+        };
         let ds = (en.hypot(*ee) - tn.hypot(*te)) / KT_MPS;
         let mut dd = direction_from_deg(*en, *ee) - direction_from_deg(*tn, *te);
         dd = (dd + 180.0).rem_euclid(360.0) - 180.0;
@@ -222,9 +262,24 @@ fn config() -> EstimatorConfig {
 fn print(a: &Accuracy) {
     eprintln!(
         "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
-        a.scenario, a.seed, a.speed_rms_kt, a.speed_max_kt, a.direction_rms_deg, a.direction_max_deg,
-        a.bias_ne_mps[0], a.bias_ne_mps[1], a.instantaneous_rms_mps, a.mean_truth_speed_kt,
-        a.bias_body_mps[0], a.bias_body_mps[1], a.pitot_share, a.reinitialisations, a.rejected, a.rejections, a.non_finite_outputs, a.converged_share
+        a.scenario,
+        a.seed,
+        a.speed_rms_kt,
+        a.speed_max_kt,
+        a.direction_rms_deg,
+        a.direction_max_deg,
+        a.bias_ne_mps[0],
+        a.bias_ne_mps[1],
+        a.instantaneous_rms_mps,
+        a.mean_truth_speed_kt,
+        a.bias_body_mps[0],
+        a.bias_body_mps[1],
+        a.pitot_share,
+        a.reinitialisations,
+        a.rejected,
+        a.rejections,
+        a.non_finite_outputs,
+        a.converged_share
     );
 }
 
@@ -232,8 +287,14 @@ fn print(a: &Accuracy) {
 #[ignore = "minutes: the tuning table over every scenario and several seeds"]
 fn sustained_wind_accuracy_on_every_scenario() {
     let config = config();
-    let seeds: u64 = std::env::var("HELIWIND_TUNE_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
-    let first: u64 = std::env::var("HELIWIND_TUNE_FIRST_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let seeds: u64 = std::env::var("HELIWIND_TUNE_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    let first: u64 = std::env::var("HELIWIND_TUNE_FIRST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
     let names = std::env::var("HELIWIND_TUNE_SCENARIOS").unwrap_or_else(|_| {
         "paper-closed,paper-open,model-consistent,calm,strong,gusty,heading-sweep,faults".into()
     });
@@ -253,4 +314,80 @@ fn sustained_wind_accuracy_on_every_scenario() {
         eprintln!("{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms");
     }
     assert!(all.iter().all(|a| a.non_finite_outputs == 0));
+}
+
+/// RMS over the seeds of the per-seed RMS errors: (speed kt, direction degrees).
+fn over_seeds(runs: &[Accuracy]) -> (f64, f64) {
+    let n = runs.len() as f64;
+    (
+        (runs.iter().map(|a| a.speed_rms_kt.powi(2)).sum::<f64>() / n).sqrt(),
+        (runs
+            .iter()
+            .map(|a| a.direction_rms_deg.powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt(),
+    )
+}
+
+#[test]
+fn the_papers_test_is_within_the_papers_accuracy() {
+    // Hover at 4.5 m, 10 kt, 40° off the wind, 20 % heavier, turbulence, the sim's mismatched
+    // truth; the 60 s moving average against the truth at the CG. The paper: 0.3 kt, 4.2° RMS.
+    let config = EstimatorConfig::builtin().unwrap();
+    let runs: Vec<Accuracy> = (1..=3)
+        .map(|seed| evaluate("paper-closed", seed, &config, None))
+        .collect();
+    for a in &runs {
+        print(a);
+        assert_eq!(a.non_finite_outputs, 0);
+        assert_eq!(a.reinitialisations, 0);
+        assert!(a.converged_share > 0.99);
+        assert!(a.pitot_share > 0.2, "the Pitot is fused in this test");
+    }
+    let (speed, direction) = over_seeds(&runs);
+    assert!(speed <= 0.3, "speed error {speed:.3} kt RMS");
+    assert!(direction <= 4.2, "direction error {direction:.2}° RMS");
+}
+
+#[test]
+fn the_filter_alone_is_almost_exact_on_the_model_consistent_scenario() {
+    let config = EstimatorConfig::builtin().unwrap();
+    let a = evaluate("model-consistent", 1, &config, Some(150.0));
+    print(&a);
+    // Sensor noise and biases only (the truth is the vehicle file).
+    assert!(a.speed_rms_kt < 0.15 && a.direction_rms_deg < 1.0);
+}
+
+#[test]
+fn every_scenario_runs_without_a_nan_or_a_restart_and_stays_near_the_truth() {
+    let config = EstimatorConfig::builtin().unwrap();
+    // Loose bounds: these scenarios are harder than the paper's test (measured over 5 seeds:
+    // strong 0.6 kt / 1.7°, gusty 0.45 kt / 2.1°, heading-sweep 1.0 kt / 3.9°, calm 0.2 kt).
+    for (name, speed_kt, direction_deg) in [
+        ("calm", 0.6, 0.0),
+        ("strong", 1.5, 5.0),
+        ("gusty", 1.5, 6.0),
+        ("heading-sweep", 2.5, 10.0),
+        ("faults", 1.0, 5.0),
+        ("paper-open", 1.0, 5.0),
+    ] {
+        let a = evaluate(name, 2, &config, Some(150.0));
+        print(&a);
+        assert_eq!(a.non_finite_outputs, 0, "{name}");
+        assert_eq!(a.reinitialisations, 0, "{name}");
+        assert!(
+            a.speed_rms_kt <= speed_kt,
+            "{name}: {:.2} kt",
+            a.speed_rms_kt
+        );
+        assert!(
+            a.direction_rms_deg <= direction_deg,
+            "{name}: {:.2}°",
+            a.direction_rms_deg
+        );
+        if name == "faults" {
+            assert!(a.rejected > 100, "the faults are seen: {}", a.rejected);
+        }
+    }
 }

@@ -2,12 +2,13 @@
 //! trim gives back the identified A and B (method.md §1, "Check that must hold"), with the
 //! attitude kinematics and gravity equal to the linearised Eqs. 9 and 12.
 
+// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::{numerical_jacobian, r50};
-use heliwind_estimator::model::{
-    G_MPS2, MassForm, Model, N, NX, State, idx, kinematic_jacobian,
-};
+use heliwind_estimator::model::{G_MPS2, MassForm, Model, N, NX, State, idx, kinematic_jacobian};
 use heliwind_shared::vehicle::Vehicle;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
@@ -139,7 +140,11 @@ fn linearised_model_at_hover_trim_gives_back_a_and_b() {
     let vehicle = r50();
     assert_eq!(vehicle.mass.base_kg, vehicle.mass.current_kg);
     let model = Model::new(&vehicle, MassForm::Physical).unwrap();
-    assert_eq!(model.kinematic_part().amax(), 0.0, "K is zero at a hover trim");
+    assert_eq!(
+        model.kinematic_part().amax(),
+        0.0,
+        "K is zero at a hover trim"
+    );
     assert_jacobian_is_a_and_b(&vehicle);
 }
 
@@ -208,7 +213,11 @@ fn kinematic_part_is_the_jacobian_of_the_inertial_terms() {
         let (fp, fm) = (inertial(&xp), inertial(&xm));
         for i in 0..6 {
             let numeric = (fp[i] - fm[i]) / (2.0 * h);
-            assert!(close(k[(i, j)], numeric), "K({i},{j}) = {} vs {numeric}", k[(i, j)]);
+            assert!(
+                close(k[(i, j)], numeric),
+                "K({i},{j}) = {} vs {numeric}",
+                k[(i, j)]
+            );
         }
     }
     let same = kinematic_jacobian(
@@ -241,7 +250,10 @@ fn wind_enters_through_the_gust_matrix() {
     for &i in &DYNAMIC_ROWS {
         for k in 0..3 {
             let expected: f64 = -(0..3).map(|l| vehicle.a[i][l] * c[(l, k)]).sum::<f64>();
-            assert!(close(jx[(i, idx::WIND + k)], expected), "heading east ({i}, W{k})");
+            assert!(
+                close(jx[(i, idx::WIND + k)], expected),
+                "heading east ({i}, W{k})"
+            );
         }
     }
 }

@@ -1,6 +1,9 @@
 //! Physics of the quasi-nonlinear model: equilibria, the current-mass forms of Eq. 18, sign
 //! conventions, the accelerometer with its lever arm, the Pitot and the INS velocity.
 
+// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -97,7 +100,10 @@ fn the_paper_form_with_the_base_trim_sees_a_spurious_force_of_one_minus_m_over_m
         let f_paper = paper.outputs(&x, &u).force_mps2;
         // Upwards (−z) along the trim gravity direction, at every control.
         let diff = f_paper - f_phys;
-        assert!((diff - Vector3::new(0.0, 0.0, -spurious)).amax() < 1e-12, "{diff}");
+        assert!(
+            (diff - Vector3::new(0.0, 0.0, -spurious)).amax() < 1e-12,
+            "{diff}"
+        );
     }
     // At the real hover of the heavy helicopter the paper form predicts a climb.
     let xdot = paper.derivative(&x, &heavy_hover_controls(&v, 1.2));
@@ -156,7 +162,11 @@ fn roll_right_is_positive_and_slides_right() {
     let mut x = model.trim_state();
     x[idx::PHI] = 0.1;
     let xdot = model.derivative(&x, &model.trim_controls());
-    assert!(xdot[1] > 0.0, "a right bank accelerates to the right: {}", xdot[1]);
+    assert!(
+        xdot[1] > 0.0,
+        "a right bank accelerates to the right: {}",
+        xdot[1]
+    );
 }
 
 #[test]
@@ -233,9 +243,15 @@ fn the_dcm_is_a_rotation_matching_eq_7() {
     assert!((c * c.transpose() - nalgebra::Matrix3::identity()).amax() < 1e-14);
     assert!((c.determinant() - 1.0).abs() < 1e-14);
     // 3-2-1: yaw then pitch then roll.
-    let rx = |a: f64| nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, a.cos(), a.sin(), 0.0, -a.sin(), a.cos());
-    let ry = |a: f64| nalgebra::Matrix3::new(a.cos(), 0.0, -a.sin(), 0.0, 1.0, 0.0, a.sin(), 0.0, a.cos());
-    let rz = |a: f64| nalgebra::Matrix3::new(a.cos(), a.sin(), 0.0, -a.sin(), a.cos(), 0.0, 0.0, 0.0, 1.0);
+    let rx = |a: f64| {
+        nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, a.cos(), a.sin(), 0.0, -a.sin(), a.cos())
+    };
+    let ry = |a: f64| {
+        nalgebra::Matrix3::new(a.cos(), 0.0, -a.sin(), 0.0, 1.0, 0.0, a.sin(), 0.0, a.cos())
+    };
+    let rz = |a: f64| {
+        nalgebra::Matrix3::new(a.cos(), a.sin(), 0.0, -a.sin(), a.cos(), 0.0, 0.0, 0.0, 1.0)
+    };
     assert!((c - rx(0.3) * ry(-0.2) * rz(2.0)).amax() < 1e-14);
 }
 
@@ -267,7 +283,10 @@ fn rk4_converges_at_fourth_order() {
     let coarse = (run(0.02, 10) - reference).amax();
     let fine = (run(0.01, 20) - reference).amax();
     let order = (coarse / fine).log2();
-    assert!(order > 3.5, "observed order {order} (errors {coarse}, {fine})");
+    assert!(
+        order > 3.5,
+        "observed order {order} (errors {coarse}, {fine})"
+    );
 }
 
 #[test]
@@ -295,7 +314,10 @@ fn construction_rejects_a_singular_inertia_and_bad_masses() {
     v.mass.current_kg = 0.0;
     assert!(matches!(
         Model::new(&v, MassForm::Physical),
-        Err(ModelError::BadMass { key: "mass.current_kg", .. })
+        Err(ModelError::BadMass {
+            key: "mass.current_kg",
+            ..
+        })
     ));
     let mut v = r50();
     v.a[3][10] = f64::NAN;

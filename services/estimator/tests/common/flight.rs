@@ -6,7 +6,9 @@
 
 use std::sync::OnceLock;
 
-use heliwind_estimator::model::{Control, MassForm, Model, State, dcm_inertial_to_body, idx, wrap_pi, zidx};
+use heliwind_estimator::model::{
+    Control, MassForm, Model, State, dcm_inertial_to_body, idx, wrap_pi, zidx,
+};
 use heliwind_estimator::stage::{Stage, StageOutput};
 use heliwind_shared::messages::{Air, Controls, EstimatorState, Imu, Ins, WindEstimate};
 use heliwind_shared::vehicle::Vehicle;
@@ -96,7 +98,13 @@ pub struct FlightSpec {
 }
 
 impl FlightSpec {
-    pub fn hover(vehicle: Vehicle, duration_s: f64, wind_ned_mps: [f64; 3], heading_rad: f64, seed: u64) -> Self {
+    pub fn hover(
+        vehicle: Vehicle,
+        duration_s: f64,
+        wind_ned_mps: [f64; 3],
+        heading_rad: f64,
+        seed: u64,
+    ) -> Self {
         FlightSpec {
             vehicle,
             duration_s,

@@ -5,7 +5,8 @@
 
 pub mod flight;
 
-use heliwind_estimator::model::{Control, Model, N, NU, State};
+use heliwind_estimator::config::EstimatorConfig;
+use heliwind_estimator::model::{Control, Model, N, NU, State, idx};
 use heliwind_shared::vehicle::Vehicle;
 use nalgebra::SMatrix;
 
@@ -41,4 +42,15 @@ pub fn numerical_jacobian(
         ju.set_column(j, &d);
     }
     (jx, ju)
+}
+
+/// The shipped configuration with the wind random walk of the model-consistent test flights:
+/// their wind is constant, so the filter's wind process noise is small (the shipped 2 m/s/√s
+/// is for real turbulence, which these flights do not have). Everything else is as shipped.
+pub fn constant_wind_config() -> EstimatorConfig {
+    let mut config = EstimatorConfig::builtin().expect("the shipped configuration loads");
+    for k in 0..3 {
+        config.filter.process_noise_per_sqrt_s[idx::WIND + k] = 0.05;
+    }
+    config
 }

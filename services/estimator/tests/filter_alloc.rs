@@ -1,0 +1,83 @@
+//! The hot path allocates nothing: after start-up, a filter step (a message into the stage,
+//! the estimate and state out) makes no heap allocation. A counting global allocator watches
+//! the test's own thread.
+
+// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use common::flight::{FlightSpec, feed, fly};
+use common::r50;
+use heliwind_estimator::config::EstimatorConfig;
+use heliwind_estimator::stage::Stage;
+
+struct Counting;
+
+thread_local! {
+    static WATCHING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if WATCHING.with(Cell::get) {
+            COUNT.with(|c| c.set(c.get() + 1));
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if WATCHING.with(Cell::get) {
+            COUNT.with(|c| c.set(c.get() + 1));
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    WATCHING.with(|w| w.set(true));
+    f();
+    WATCHING.with(|w| w.set(false));
+    COUNT.with(Cell::get)
+}
+
+#[test]
+fn a_filter_step_allocates_nothing_after_start_up() {
+    // A wind from ahead so that every path runs: Pitot fused, INS fused, gates active.
+    let messages = fly(&FlightSpec::hover(r50(), 20.0, [-5.0, 1.0, 0.0], 0.0, 31)).messages;
+    let (warm, hot) = messages.split_at(messages.len() / 2);
+    let mut stage = Stage::new(&r50(), &EstimatorConfig::builtin().unwrap()).unwrap();
+    for m in warm {
+        feed(&mut stage, m);
+    }
+    assert!(stage.filter().is_initialised());
+    let mut estimates = 0u64;
+    let mut flags = 0u32;
+    let n = allocations_during(|| {
+        for m in hot {
+            if let Some(e) = feed(&mut stage, m).estimate {
+                estimates += 1;
+                flags |= e.status;
+            }
+        }
+    });
+    assert!(estimates > 1500);
+    assert_ne!(flags & heliwind_shared::messages::status::PITOT_FUSED, 0);
+    assert_eq!(n, 0, "{n} heap allocations in {estimates} filter steps");
+    // The counter does count: a Vec allocates.
+    let check = allocations_during(|| drop(std::hint::black_box(vec![1u8; 16])));
+    assert_eq!(check, 1);
+}
