@@ -13,7 +13,7 @@
 use heliwind_shared::messages::WindReport;
 
 use crate::frames::{self, kt};
-use crate::series::{Grid, Series};
+use crate::series::{Grid, Series, grid_spacing};
 use crate::summary::{ErrorStats, SustainedAccuracy, SustainedWind, WindReportCheck};
 
 /// The windows evaluated, s: the paper's one minute, and a shorter and a longer one.
@@ -87,7 +87,10 @@ pub fn sustained(
 ) -> (SustainedAccuracy, Option<SustainedCurve>) {
     let ei = est.info();
     let (first, last) = match reference {
-        Some(r) => (ei.first_s.max(r.info().first_s), ei.last_s.min(r.info().last_s)),
+        Some(r) => (
+            ei.first_s.max(r.info().first_s),
+            ei.last_s.min(r.info().last_s),
+        ),
         None => (ei.first_s, ei.last_s),
     };
     let from_s = first + window_s;
@@ -120,7 +123,11 @@ pub fn sustained(
         ));
         return (acc, None);
     }
-    let grid = Grid::covering(from_s, last, 1.0 / EVALUATION_RATE_HZ);
+    let grid = Grid::covering(
+        from_s,
+        last,
+        grid_spacing(last - from_s, EVALUATION_RATE_HZ),
+    );
     let mut curve = SustainedCurve {
         window_s,
         t_s: Vec::with_capacity(grid.n),
@@ -227,8 +234,9 @@ pub fn check_wind_reports(
         window = r.window_s;
         max_speed = max_speed.max((own.speed_kt - r.speed_kt).abs());
         if own.speed_kt >= MIN_SPEED_FOR_DIRECTION_KT {
-            max_dir = max_dir
-                .max(frames::direction_error_deg(own.direction_from_deg, r.direction_from_deg).abs());
+            max_dir = max_dir.max(
+                frames::direction_error_deg(own.direction_from_deg, r.direction_from_deg).abs(),
+            );
         }
     }
     (compared > 0).then_some(WindReportCheck {

@@ -13,7 +13,7 @@ use crate::frames::{self, unwrap_rad};
 use crate::frequency::{self, FrameSpectra};
 use crate::health::{self, FilterCurves};
 use crate::lag;
-use crate::series::{Grid, Series};
+use crate::series::{Grid, Series, grid_spacing};
 use crate::summary::{
     InstantAccuracy, LogInfo, ReferenceInfo, ReferenceKind, SUMMARY_SCHEMA, Summary,
 };
@@ -212,7 +212,7 @@ pub fn analyse_with_curves(
         from = from.min(ri.first_s);
         to = to.max(ri.last_s);
     }
-    let grid = Grid::covering(from, to, 1.0 / rate);
+    let grid = Grid::covering(from, to, grid_spacing(to - from, rate));
 
     // The lag of the estimate behind the reference; compensated for the anemometer only (the
     // truth is at the CG: a lag behind it is the estimator's own error).
@@ -273,12 +273,19 @@ pub fn analyse_with_curves(
         .as_ref()
         .and_then(|rg| instant_accuracy(&grid, &est_grid, rg, &std_grid, &att_grid));
 
-    let (spectra, spectra_curves) = frequency::compare(&grid, &est_grid, ref_grid.as_deref(), &att_grid);
+    let (spectra, spectra_curves) =
+        frequency::compare(&grid, &est_grid, ref_grid.as_deref(), &att_grid);
     if let Some(n) = &spectra.note {
         notes.push(format!("spectra: {n}"));
     }
-    let (turbulence, turbulence_curves) =
-        turbulence::moving_sigma(&grid, &est.wind, &est_grid, reference, ref_grid.as_deref(), &att_grid);
+    let (turbulence, turbulence_curves) = turbulence::moving_sigma(
+        &grid,
+        &est.wind,
+        &est_grid,
+        reference,
+        ref_grid.as_deref(),
+        &att_grid,
+    );
     if let Some(n) = &turbulence.note
         && !turbulence.evaluated
     {

@@ -7,7 +7,9 @@ use heliwind_shared::capture::CaptureError;
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
     /// The capture has no usable wind estimate.
-    #[error("no usable `{topic}` messages (at least two with a finite wind): the report judges the wind estimate")]
+    #[error(
+        "no usable `{topic}` messages (at least two with a finite wind): the report judges the wind estimate"
+    )]
     NoEstimate {
         /// The estimate's topic.
         topic: &'static str,

@@ -44,11 +44,11 @@ pub struct AxisCurves {
     pub estimate_psd: Vec<f64>,
     /// PSD of the reference, (m/s)²/Hz.
     pub reference_psd: Option<Vec<f64>>,
-    /// Magnitude ratio, dB.
+    /// Magnitude ratio (1/6-octave smoothed), dB.
     pub ratio_db: Option<Vec<f64>>,
-    /// Coherence.
+    /// Coherence (1/6-octave smoothed).
     pub coherence: Option<Vec<f64>>,
-    /// Phase of H1, degrees.
+    /// Phase of H1 (1/6-octave smoothed), degrees.
     pub phase_deg: Option<Vec<f64>>,
     /// Tracking bandwidth, rad/s.
     pub bandwidth_radps: Option<f64>,
@@ -87,6 +87,15 @@ fn criterion() -> String {
     )
 }
 
+/// One frame's signals on the grid: estimate and reference per axis and where both are valid.
+struct FrameSignals {
+    frame: &'static str,
+    axes: [&'static str; 3],
+    estimate: [Vec<f64>; 3],
+    reference: [Vec<f64>; 3],
+    valid: Vec<bool>,
+}
+
 fn std_of(x: &[f64], valid: &[bool]) -> f64 {
     let v: Vec<f64> = x
         .iter()
@@ -110,8 +119,7 @@ pub fn compare(
 ) -> (SpectraSummary, Vec<FrameSpectra>) {
     let n = grid.n;
     let fs = grid.rate_hz();
-    // Per frame: the estimate and reference components and the common validity.
-    let mut frames: Vec<(&str, [&str; 3], [Vec<f64>; 3], [Vec<f64>; 3], Vec<bool>)> = Vec::new();
+    let mut frames: Vec<FrameSignals> = Vec::new();
     let ned_valid: Vec<bool> = (0..n)
         .map(|k| {
             est.get(k).is_some_and(Option::is_some)
@@ -122,24 +130,35 @@ pub fn compare(
         s.and_then(|s| s.get(k).copied().flatten())
             .map_or(0.0, |v| v[i])
     };
-    frames.push((
-        "ned",
-        NED_AXES,
-        std::array::from_fn(|i| (0..n).map(|k| pick(Some(est), k, i)).collect()),
-        std::array::from_fn(|i| (0..n).map(|k| pick(reference, k, i)).collect()),
-        ned_valid.clone(),
-    ));
+    frames.push(FrameSignals {
+        frame: "ned",
+        axes: NED_AXES,
+        estimate: std::array::from_fn(|i| (0..n).map(|k| pick(Some(est), k, i)).collect()),
+        reference: std::array::from_fn(|i| (0..n).map(|k| pick(reference, k, i)).collect()),
+        valid: ned_valid.clone(),
+    });
     let mut body_est: [Vec<f64>; 3] = Default::default();
     let mut body_ref: [Vec<f64>; 3] = Default::default();
     let mut body_valid = Vec::with_capacity(n);
-    for k in 0..n {
+    for (k, ned_ok) in ned_valid.iter().enumerate() {
         let att = attitude.get(k).copied().flatten();
-        let ok = ned_valid[k] && att.is_some();
+        let ok = *ned_ok && att.is_some();
         let c = dcm_ned_to_body(att.unwrap_or([0.0; 3]));
-        let e = rotate(&c, [pick(Some(est), k, 0), pick(Some(est), k, 1), pick(Some(est), k, 2)]);
+        let e = rotate(
+            &c,
+            [
+                pick(Some(est), k, 0),
+                pick(Some(est), k, 1),
+                pick(Some(est), k, 2),
+            ],
+        );
         let r = rotate(
             &c,
-            [pick(reference, k, 0), pick(reference, k, 1), pick(reference, k, 2)],
+            [
+                pick(reference, k, 0),
+                pick(reference, k, 1),
+                pick(reference, k, 2),
+            ],
         );
         for i in 0..3 {
             body_est[i].push(e[i]);
@@ -147,10 +166,17 @@ pub fn compare(
         }
         body_valid.push(ok);
     }
-    frames.push(("body", BODY_AXES, body_est, body_ref, body_valid));
+    frames.push(FrameSignals {
+        frame: "body",
+        axes: BODY_AXES,
+        estimate: body_est,
+        reference: body_ref,
+        valid: body_valid,
+    });
 
     let target = (SEGMENT_S * fs).round().max(MIN_SEGMENT as f64) as usize;
-    let Some(nperseg) = spectral::pick_nperseg(&ned_valid, target, MIN_SEGMENT, MIN_SEGMENTS) else {
+    let Some(nperseg) = spectral::pick_nperseg(&ned_valid, target, MIN_SEGMENT, MIN_SEGMENTS)
+    else {
         let valid_s = ned_valid.iter().filter(|v| **v).count() as f64 / fs;
         return (
             not_evaluated(format!(
@@ -181,7 +207,14 @@ pub fn compare(
     let mut axes = Vec::new();
     let mut curves = Vec::new();
     let mut segments = 0;
-    for (frame, names, e, r, valid) in &frames {
+    for FrameSignals {
+        frame,
+        axes: names,
+        estimate: e,
+        reference: r,
+        valid,
+    } in &frames
+    {
         let mut fc = FrameSpectra {
             frame: (*frame).to_owned(),
             freq_radps: freq_radps.clone(),

@@ -12,8 +12,12 @@ const CHI2_95: [f64; 24] = [
     28.869299, 30.143527, 31.410433, 32.670573, 33.924438, 35.172462, 36.415029,
 ];
 
-/// Width of the bins of the plotted NIS and status curves, s.
+/// Width of the bins of the plotted NIS and status curves, s (wider for logs of more than
+/// [`MAX_BINS`] seconds).
 pub const BIN_S: f64 = 1.0;
+
+/// Most bins of the curves.
+pub const MAX_BINS: usize = 20_000;
 
 /// Status bit names, in bit order (1, 2, 4, 8, 16, 32).
 pub const STATUS_NAMES: [&str; 6] = [
@@ -100,7 +104,13 @@ pub fn summarise(steps: &[Step]) -> (FilterSummary, FilterCurves) {
             c as f64 / steps.len() as f64
         }
     };
-    let per_update = |v: f64| if updates > 0 { v / updates as f64 } else { f64::NAN };
+    let per_update = |v: f64| {
+        if updates > 0 {
+            v / updates as f64
+        } else {
+            f64::NAN
+        }
+    };
     let summary = FilterSummary {
         steps: steps.len(),
         updates,
@@ -136,14 +146,15 @@ fn curves(steps: &[Step]) -> FilterCurves {
     ) else {
         return out;
     };
-    // Truncation is the intent: bins of BIN_S from the first step.
-    let bins = ((last - first) / BIN_S).floor() as usize + 1;
+    let bin_s = BIN_S.max((last - first) / MAX_BINS as f64);
+    // Truncation is the intent: bins of bin_s from the first step.
+    let bins = ((last - first) / bin_s).floor() as usize + 1;
     let mut nis = vec![0.0; bins];
     let mut dof = vec![0.0; bins];
     let mut count = vec![0usize; bins];
     let mut bit_count = vec![[0usize; 6]; bins];
     for s in steps {
-        let b = (((s.t_s - first) / BIN_S).floor() as usize).min(bins - 1);
+        let b = (((s.t_s - first) / bin_s).floor() as usize).min(bins - 1);
         count[b] += 1;
         if s.dof > 0 && s.nis.is_finite() {
             nis[b] += s.nis;
@@ -159,11 +170,14 @@ fn curves(steps: &[Step]) -> FilterCurves {
         if count[b] == 0 {
             continue;
         }
-        out.t_s.push(first + (b as f64 + 0.5) * BIN_S);
-        out.nis_per_dof
-            .push(if dof[b] > 0.0 { nis[b] / dof[b] } else { f64::NAN });
-        for i in 0..6 {
-            out.status[i].push(bit_count[b][i] as f64 / count[b] as f64);
+        out.t_s.push(first + (b as f64 + 0.5) * bin_s);
+        out.nis_per_dof.push(if dof[b] > 0.0 {
+            nis[b] / dof[b]
+        } else {
+            f64::NAN
+        });
+        for (series, bits) in out.status.iter_mut().zip(bit_count[b]) {
+            series.push(bits as f64 / count[b] as f64);
         }
     }
     out

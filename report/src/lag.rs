@@ -40,15 +40,17 @@ pub fn estimate_lag(
         let sd = reference
             .moments(reference.info().first_s, reference.info().last_s)
             .std()?;
-        if sd[0] >= sd[1] { [1.0, 0.0] } else { [0.0, 1.0] }
+        if sd[0] >= sd[1] {
+            [1.0, 0.0]
+        } else {
+            [0.0, 1.0]
+        }
     };
     let along = |s: &Series<3>| -> Vec<Option<f64>> {
         grid.times()
             .map(|t| {
                 let v = s.cell_mean(t, grid.dt_s)?;
-                let m = s
-                    .moments(t - 0.5 * DETREND_S, t + 0.5 * DETREND_S)
-                    .mean()?;
+                let m = s.moments(t - 0.5 * DETREND_S, t + 0.5 * DETREND_S).mean()?;
                 Some((v[0] - m[0]) * unit[0] + (v[1] - m[1]) * unit[1])
             })
             .collect()
@@ -95,15 +97,17 @@ pub fn estimate_lag(
     }
     let lag_s = (lags[best] as f64 + offset) * grid.dt_s;
     let applied = kind == ReferenceKind::Anemometer && r_best >= MIN_CORRELATION;
+    // Two decimals of a tiny negative lag would print as "-0.00".
+    let shown = if lag_s.abs() < 0.005 { 0.0 } else { lag_s };
     let note = match (kind, applied) {
         (ReferenceKind::Anemometer, true) => format!(
-            "the estimate lags the anemometer by {lag_s:.2} s (correlation {r_best:.2} of the along-wind component); compared at that lag"
+            "the estimate lags the anemometer by {shown:.2} s (correlation {r_best:.2} of the along-wind component); compared at that lag"
         ),
         (ReferenceKind::Anemometer, false) => format!(
-            "the anemometer's lag is unclear (best correlation {r_best:.2} at {lag_s:.2} s, below {MIN_CORRELATION}); compared without a shift"
+            "the anemometer's lag is unclear (best correlation {r_best:.2} at {shown:.2} s, below {MIN_CORRELATION}); compared without a shift"
         ),
         (ReferenceKind::Truth, _) => format!(
-            "the estimate lags the truth by {lag_s:.2} s (correlation {r_best:.2}); not compensated: it is the estimator's own delay"
+            "the estimate lags the truth by {shown:.2} s (correlation {r_best:.2}); not compensated: it is the estimator's own delay"
         ),
     };
     Some(LagEstimate {

@@ -11,7 +11,9 @@
 //! - `spectra.json`: the spectra behind the frequency plots,
 //! - the plots: `wind_time.png` (Figs. 3–4), `spectra_ned.png` and `spectra_body.png` (Figs. 5,
 //!   6, 13, 14), `sustained.png` (Fig. 15), `turbulence.png` (Fig. 16), `filter.png` (NIS and
-//!   status bits) and `dial.png` (the ground-station display of the final sustained wind).
+//!   status bits) and `dial.png` (the ground-station display of the final sustained wind);
+//!   `sustained.png`, `dial.png` and `turbulence.png` need a log longer than their window, and
+//!   the report says so when it is not.
 //!
 //! What is computed, and where:
 //! - [`accuracy`]: the paper's headline — the 60 s trailing moving average (by time) of the

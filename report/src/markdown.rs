@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 
 use crate::plot;
+use crate::spectral::BandLimit;
 use crate::summary::{
     ErrorStats, PAPER_BANDWIDTH_RADPS, PAPER_MAX_KT_DEG, PAPER_RMS_KT_DEG, Summary, SustainedWind,
 };
@@ -37,6 +38,15 @@ fn wind(w: Option<SustainedWind>) -> String {
 fn image(out: &mut String, s: &Summary, file: &str, alt: &str) {
     if s.plots.iter().any(|p| p == file) {
         let _ = writeln!(out, "![{alt}]({file})\n");
+    }
+}
+
+fn limit_words(l: BandLimit) -> &'static str {
+    match l {
+        BandLimit::Coherence => "coherence < 0.5",
+        BandLimit::RatioLow => "ratio < −3 dB",
+        BandLimit::RatioHigh => "ratio > +3 dB",
+        BandLimit::Nyquist => "none up to Nyquist",
     }
 }
 
@@ -117,11 +127,26 @@ pub fn render(s: &Summary) -> String {
         "| paper, 60 s | | – / {:.1} / {:.1} | – / {:.1} / {:.1} | | 10 kt | |\n",
         PAPER_RMS_KT_DEG.0, PAPER_MAX_KT_DEG.0, PAPER_RMS_KT_DEG.1, PAPER_MAX_KT_DEG.1
     );
-    image(&mut out, s, plot::SUSTAINED_PNG, "sustained wind speed and direction");
-    image(&mut out, s, plot::DIAL_PNG, "final sustained wind, ground-station dial");
+    image(
+        &mut out,
+        s,
+        plot::SUSTAINED_PNG,
+        "sustained wind speed and direction",
+    );
+    image(
+        &mut out,
+        s,
+        plot::DIAL_PNG,
+        "final sustained wind, ground-station dial",
+    );
 
     out.push_str("## Time histories (the paper's Figs. 3–4)\n\n");
-    image(&mut out, s, plot::WIND_TIME_PNG, "wind components against time");
+    image(
+        &mut out,
+        s,
+        plot::WIND_TIME_PNG,
+        "wind components against time",
+    );
     if let Some(i) = &s.instantaneous {
         let _ = writeln!(
             out,
@@ -129,7 +154,11 @@ pub fn render(s: &Summary) -> String {
             i.grid_hz, i.points
         );
         out.push_str("| axis | mean error (m/s) | RMS error (m/s) | mean reported 1σ (m/s) | RMS error / 1σ | body axis | RMS error (m/s) |\n|---|---|---|---|---|---|---|\n");
-        for (k, (axis, body)) in ["north", "east", "down"].iter().zip(["x", "y", "z"]).enumerate() {
+        for (k, (axis, body)) in ["north", "east", "down"]
+            .iter()
+            .zip(["x", "y", "z"])
+            .enumerate()
+        {
             let _ = writeln!(
                 out,
                 "| {axis} | {} | {} | {} | {} | {body} | {} |",
@@ -174,8 +203,7 @@ pub fn render(s: &Summary) -> String {
                     a.frame,
                     a.axis,
                     opt(a.bandwidth_radps, 2),
-                    a.limited_by
-                        .map_or_else(|| "–".to_owned(), |l| format!("{l:?}").to_lowercase()),
+                    a.limited_by.map_or("–", limit_words),
                     f(a.estimate_std_mps, 3),
                     opt(a.reference_std_mps, 3),
                     r(1.0),
@@ -239,7 +267,12 @@ pub fn render(s: &Summary) -> String {
     if let Some(n) = &t.note {
         let _ = writeln!(out, "{n}.\n");
     }
-    image(&mut out, s, plot::TURBULENCE_PNG, "moving sigma of the turbulence");
+    image(
+        &mut out,
+        s,
+        plot::TURBULENCE_PNG,
+        "moving sigma of the turbulence",
+    );
 
     out.push_str("## Filter health\n\n");
     let h = &s.filter;

@@ -172,13 +172,25 @@ fn y_range(lines: &[Line], fallback: (f64, f64)) -> (f64, f64) {
         return fallback;
     }
     let span = hi - lo;
-    let pad = if span > 1e-9 { 0.08 * span } else { 0.5f64.max(0.1 * hi.abs()) };
+    let pad = if span > 1e-9 {
+        0.08 * span
+    } else {
+        0.5f64.max(0.1 * hi.abs())
+    };
     (lo - pad, hi + pad)
 }
 
 fn x_range(xs: &[f64]) -> (f64, f64) {
-    let lo = xs.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    let hi = xs.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let lo = xs
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = xs
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
     if lo.is_finite() && hi > lo {
         (lo, hi)
     } else if lo.is_finite() {
@@ -336,12 +348,26 @@ fn wind_time(path: &Path, c: &Curves) -> PlotResult {
     let area = titled(&root, &title)?;
     let rows = area.split_evenly((3, 1));
     let x = x_range(&c.t_s);
-    for (i, (row, name)) in rows.iter().zip(["W_N north", "W_E east", "W_D down"]).enumerate() {
+    for (i, (row, name)) in rows
+        .iter()
+        .zip(["W_N north", "W_E east", "W_D down"])
+        .enumerate()
+    {
         let mut lines = Vec::new();
         if let Some(r) = &c.reference_ned {
-            lines.push(Line::new(&c.t_s, &r[i], REFERENCE, c.reference_name.as_deref()));
+            lines.push(Line::new(
+                &c.t_s,
+                &r[i],
+                REFERENCE,
+                c.reference_name.as_deref(),
+            ));
         }
-        lines.push(Line::new(&c.t_s, &c.estimate_ned[i], ESTIMATE, Some("estimate")));
+        lines.push(Line::new(
+            &c.t_s,
+            &c.estimate_ned[i],
+            ESTIMATE,
+            Some("estimate"),
+        ));
         let y = y_range(&lines, (-1.0, 1.0));
         let x_desc = if i == 2 { "time (s)" } else { "" };
         panel(row, name, x_desc, "m/s", x, y, lines)?;
@@ -359,9 +385,17 @@ fn positive_x(freq: &[f64], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
         .unzip()
 }
 
-fn spectra(path: &Path, fs: &crate::frequency::FrameSpectra, reference: Option<&str>) -> PlotResult {
+fn spectra(
+    path: &Path,
+    fs: &crate::frequency::FrameSpectra,
+    reference: Option<&str>,
+) -> PlotResult {
     let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
-    let frame_name = if fs.frame == "ned" { "NED axes" } else { "body axes" };
+    let frame_name = if fs.frame == "ned" {
+        "NED axes"
+    } else {
+        "body axes"
+    };
     let title = match reference {
         Some(r) => format!("Spectra in {frame_name}: estimate against {r}"),
         None => format!("Spectra in {frame_name}: estimate (no reference)"),
@@ -411,7 +445,12 @@ fn spectra(path: &Path, fs: &crate::frequency::FrameSpectra, reference: Option<&
             Line::new(&fx, &ry, THIRD, None).width(2),
         ];
         if let Some(b) = bw {
-            lines.push(vertical(b, (-20.0, 20.0), REFERENCE, Some(format!("bandwidth {b:.2} rad/s"))));
+            lines.push(vertical(
+                b,
+                (-20.0, 20.0),
+                REFERENCE,
+                Some(format!("bandwidth {b:.2} rad/s")),
+            ));
         }
         if let Some(cell) = cells.get(i * cols + 1) {
             log_panel(
@@ -425,7 +464,10 @@ fn spectra(path: &Path, fs: &crate::frequency::FrameSpectra, reference: Option<&
             )?;
         }
         let (fx, cy) = positive_x(f, coh);
-        let mut lines = vec![horizontal(x, 0.5, GUIDE), Line::new(&fx, &cy, THIRD, None).width(2)];
+        let mut lines = vec![
+            horizontal(x, 0.5, GUIDE),
+            Line::new(&fx, &cy, THIRD, None).width(2),
+        ];
         if let Some(b) = bw {
             lines.push(vertical(b, (0.0, 1.05), REFERENCE, None));
         }
@@ -472,11 +514,18 @@ fn mean_finite(v: &[f64]) -> Option<f64> {
     (n > 0).then(|| s / n as f64)
 }
 
-fn sustained(path: &Path, s: &crate::accuracy::SustainedCurve, reference: Option<&str>) -> PlotResult {
+fn sustained(
+    path: &Path,
+    s: &crate::accuracy::SustainedCurve,
+    reference: Option<&str>,
+) -> PlotResult {
     let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
     let area = titled(
         &root,
-        &format!("Sustained wind: {:.0} s trailing moving average", s.window_s),
+        &format!(
+            "Sustained wind: {:.0} s trailing moving average",
+            s.window_s
+        ),
     )?;
     let rows = area.split_evenly((2, 1));
     let x = x_range(&s.t_s);
@@ -509,7 +558,11 @@ fn sustained(path: &Path, s: &crate::accuracy::SustainedCurve, reference: Option
     Ok(())
 }
 
-fn turbulence(path: &Path, t: &crate::turbulence::TurbulenceCurves, reference: Option<&str>) -> PlotResult {
+fn turbulence(
+    path: &Path,
+    t: &crate::turbulence::TurbulenceCurves,
+    reference: Option<&str>,
+) -> PlotResult {
     let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
     let area = titled(&root, "Turbulence: moving σ (60 s) of δW = W − W0")?;
     let cells = area.split_evenly((3, 2));
@@ -517,7 +570,9 @@ fn turbulence(path: &Path, t: &crate::turbulence::TurbulenceCurves, reference: O
     // Body axes (the paper's Fig. 16) on the left, NED on the right.
     for (col, f) in [0usize, 1].iter().enumerate() {
         let (frame, names) = FRAMES[*f];
-        let Some(est) = t.estimate.get(*f) else { continue };
+        let Some(est) = t.estimate.get(*f) else {
+            continue;
+        };
         for i in 0..3 {
             let mut lines = Vec::new();
             if let Some(r) = t.reference.as_ref().and_then(|r| r.get(*f)) {
@@ -528,7 +583,15 @@ fn turbulence(path: &Path, t: &crate::turbulence::TurbulenceCurves, reference: O
             let y = (y.0.max(0.0), y.1);
             let x_desc = if i == 2 { "time (s)" } else { "" };
             if let Some(cell) = cells.get(i * 2 + col) {
-                panel(cell, &format!("{frame} {}", names[i]), x_desc, "σ (m/s)", x, y, lines)?;
+                panel(
+                    cell,
+                    &format!("{frame} {}", names[i]),
+                    x_desc,
+                    "σ (m/s)",
+                    x,
+                    y,
+                    lines,
+                )?;
             }
         }
     }
@@ -538,7 +601,10 @@ fn turbulence(path: &Path, t: &crate::turbulence::TurbulenceCurves, reference: O
 
 fn filter(path: &Path, c: &Curves) -> PlotResult {
     let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
-    let area = titled(&root, "Filter health: NIS per degree of freedom and status bits (1 s bins)")?;
+    let area = titled(
+        &root,
+        "Filter health: NIS per degree of freedom and status bits (1 s bins)",
+    )?;
     let (top, bottom) = area.split_vertically(250);
     let f = &c.filter;
     let x = x_range(&f.t_s);
@@ -546,31 +612,62 @@ fn filter(path: &Path, c: &Curves) -> PlotResult {
         horizontal(x, 1.0, GUIDE),
         Line::new(&f.t_s, &f.nis_per_dof, ESTIMATE, Some("NIS / dof")),
     ];
-    let mut finite: Vec<f64> = f.nis_per_dof.iter().copied().filter(|v| v.is_finite()).collect();
+    let mut finite: Vec<f64> = f
+        .nis_per_dof
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
     finite.sort_by(f64::total_cmp);
     let p99 = finite
         .get((finite.len() as f64 * 0.99) as usize)
         .or(finite.last())
         .copied()
         .unwrap_or(2.0);
-    panel(&top, "NIS / dof (1 = consistent)", "", "", x, (0.0, (1.2 * p99).max(2.0)), nis)?;
+    panel(
+        &top,
+        "NIS / dof (1 = consistent)",
+        "",
+        "",
+        x,
+        (0.0, (1.2 * p99).max(2.0)),
+        nis,
+    )?;
+    // Row i spans i ± 0.4: its baseline is "never set", its top "set on every step".
     let mut lines = Vec::new();
     for (i, series) in f.status.iter().enumerate() {
-        let ys: Vec<f64> = series.iter().map(|v| i as f64 + 0.1 + 0.8 * v).collect();
-        lines.push(horizontal(x, i as f64 + 0.1, RGBColor(220, 220, 220)));
-        lines.push(Line::new(&f.t_s, &ys, if i % 2 == 0 { ESTIMATE } else { REFERENCE }, None));
+        let row = i as f64;
+        let ys: Vec<f64> = series.iter().map(|v| row - 0.4 + 0.8 * v).collect();
+        lines.push(horizontal(x, row - 0.4, RGBColor(215, 215, 215)));
+        lines.push(horizontal(x, row + 0.4, RGBColor(235, 235, 235)));
+        lines.push(
+            Line::new(
+                &f.t_s,
+                &ys,
+                if i % 2 == 0 { ESTIMATE } else { REFERENCE },
+                None,
+            )
+            .width(2),
+        );
     }
     let mut chart = ChartBuilder::on(&bottom)
-        .caption("status bits: share of steps per bin", (FONT, 15))
+        .caption(
+            "status bits: share of steps per bin (row bottom 0, top 1)",
+            (FONT, 15),
+        )
         .margin(6)
         .x_label_area_size(34)
         .y_label_area_size(110)
-        .build_cartesian_2d(x.0..x.1, 0.0..6.0)?;
+        .build_cartesian_2d(x.0..x.1, -0.6..5.6)?;
     let label = |y: &f64| {
         // A label sits at each integer row; round to find it.
         let i = y.round();
         if (y - i).abs() < 1e-6 && (0.0..6.0).contains(&i) {
-            STATUS_NAMES.get(i as usize).copied().unwrap_or("").to_owned()
+            STATUS_NAMES
+                .get(i as usize)
+                .copied()
+                .unwrap_or("")
+                .to_owned()
         } else {
             String::new()
         }
@@ -578,7 +675,7 @@ fn filter(path: &Path, c: &Curves) -> PlotResult {
     chart
         .configure_mesh()
         .x_desc("time (s)")
-        .y_labels(7)
+        .y_labels(6)
         .y_label_formatter(&label)
         .label_style((FONT, 11))
         .axis_desc_style((FONT, 12))
@@ -598,14 +695,24 @@ fn on_dial(centre: (i32, i32), radius: f64, bearing_deg: f64) -> (i32, i32) {
     )
 }
 
-fn arrow(root: &Area<'_>, centre: (i32, i32), radius: f64, from_deg: f64, color: RGBColor, width: u32) -> PlotResult {
+fn arrow(
+    root: &Area<'_>,
+    centre: (i32, i32),
+    radius: f64,
+    from_deg: f64,
+    color: RGBColor,
+    width: u32,
+) -> PlotResult {
     // On the circle, pointing to the centre from where the wind comes.
     let tail = on_dial(centre, radius + 45.0, from_deg);
     let tip = on_dial(centre, radius - 35.0, from_deg);
     let base = on_dial(centre, radius - 5.0, from_deg);
     let left = on_dial(centre, radius - 5.0, from_deg - 6.0);
     let right = on_dial(centre, radius - 5.0, from_deg + 6.0);
-    root.draw(&PathElement::new(vec![tail, base], color.stroke_width(width)))?;
+    root.draw(&PathElement::new(
+        vec![tail, base],
+        color.stroke_width(width),
+    ))?;
     root.draw(&Polygon::new(vec![tip, left, right], color.filled()))?;
     Ok(())
 }
@@ -632,8 +739,15 @@ fn dial(
     for tick in (0..360).step_by(10) {
         let long = tick % 30 == 0;
         let a = on_dial(centre, radius, f64::from(tick));
-        let b = on_dial(centre, radius - if long { 16.0 } else { 8.0 }, f64::from(tick));
-        root.draw(&PathElement::new(vec![a, b], BLACK.stroke_width(if long { 2 } else { 1 })))?;
+        let b = on_dial(
+            centre,
+            radius - if long { 16.0 } else { 8.0 },
+            f64::from(tick),
+        );
+        root.draw(&PathElement::new(
+            vec![a, b],
+            BLACK.stroke_width(if long { 2 } else { 1 }),
+        ))?;
     }
     for (name, bearing) in [("N", 0.0), ("E", 90.0), ("S", 180.0), ("W", 270.0)] {
         let p = on_dial(centre, radius - 34.0, bearing);
@@ -643,7 +757,11 @@ fn dial(
         arrow(&root, centre, radius, r.direction_from_deg, GUIDE, 5)?;
     }
     arrow(&root, centre, radius, est.direction_from_deg, ESTIMATE, 7)?;
-    root.draw(&Text::new(format!("{:.0}", est.speed_kt), (300, 305), centred(72.0)))?;
+    root.draw(&Text::new(
+        format!("{:.1}", est.speed_kt),
+        (300, 305),
+        centred(72.0),
+    ))?;
     root.draw(&Text::new("kt", (300, 360), centred(24.0)))?;
     root.draw(&Text::new(
         format!(
@@ -655,7 +773,10 @@ fn dial(
     ))?;
     if let Some((r, name)) = reference {
         root.draw(&Text::new(
-            format!("{name}: {:.1} kt from {:03.0}°", r.speed_kt, r.direction_from_deg),
+            format!(
+                "{name}: {:.1} kt from {:03.0}°",
+                r.speed_kt, r.direction_from_deg
+            ),
             (300, 612),
             centred(17.0).color(&GUIDE),
         ))?;
@@ -668,7 +789,11 @@ fn dial(
 ///
 /// # Errors
 /// [`ReportError::Plot`] naming the PNG.
-pub fn draw_vibe(summary: &VibeSummary, curves: &VibeCurves, path: &Path) -> Result<(), ReportError> {
+pub fn draw_vibe(
+    summary: &VibeSummary,
+    curves: &VibeCurves,
+    path: &Path,
+) -> Result<(), ReportError> {
     draw(path, |p| vibe(p, summary, curves))
 }
 
@@ -686,18 +811,32 @@ fn vibe(path: &Path, summary: &VibeSummary, c: &VibeCurves) -> PlotResult {
     let x = (0.0, summary.rate_hz / 2.0);
     for (a, name) in IMU_AXES.iter().enumerate() {
         let (row, col) = (a % 3, a / 3);
-        let Some(cell) = cells.get(row * 2 + col) else { continue };
+        let Some(cell) = cells.get(row * 2 + col) else {
+            continue;
+        };
         let Some(axis) = c.axes.get(a) else { continue };
-        let mut lines = vec![
-            Line::new(&c.freq_hz, &axis.floor_db, GUIDE, Some("floor")),
-            Line::new(&c.freq_hz, &axis.psd_db, ESTIMATE, Some("raw")),
-        ];
+        let threshold: Vec<f64> = axis
+            .floor_db
+            .iter()
+            .map(|f| f + crate::vibe::PROMINENCE_DB)
+            .collect();
+        let mut lines = vec![Line::new(&c.freq_hz, &axis.psd_db, ESTIMATE, Some("raw"))];
         if let Some(filtered) = &axis.filtered_db {
-            lines.insert(1, Line::new(&c.freq_hz, filtered, THIRD, Some("filtered")));
+            lines.push(Line::new(&c.freq_hz, filtered, THIRD, Some("filtered")));
         }
+        lines.push(Line::new(
+            &c.freq_hz,
+            &threshold,
+            RGBColor(90, 90, 90),
+            Some("floor + 10 dB"),
+        ));
         let mut yr = y_range(&lines[..], (-100.0, 0.0));
         yr.0 = yr.0.max(yr.1 - 110.0);
-        let unit = if col == 0 { "dB (rad/s)²/Hz" } else { "dB (m/s²)²/Hz" };
+        let unit = if col == 0 {
+            "dB (rad/s)²/Hz"
+        } else {
+            "dB (m/s²)²/Hz"
+        };
         let x_desc = if row == 2 { "frequency (Hz)" } else { "" };
         let mut chart = ChartBuilder::on(cell)
             .caption(*name, (FONT, 14))
@@ -726,10 +865,14 @@ fn vibe(path: &Path, summary: &VibeSummary, c: &VibeCurves) -> PlotResult {
         draw_lines(&mut chart, lines)?;
         chart.draw_series(marks.iter().map(|&(f, l, rec)| {
             let color = if rec { REFERENCE } else { GUIDE };
-            Circle::new((f, l), 5, color.stroke_width(2))
-        }))?;
-        chart.draw_series(marks.iter().filter(|m| m.2).map(|&(f, l, _)| {
-            Text::new(format!("{f:.2} Hz"), (f, l), (FONT, 11).into_font().color(&REFERENCE))
+            let label = if rec {
+                format!("{f:.2} Hz")
+            } else {
+                String::new()
+            };
+            EmptyElement::at((f, l))
+                + Circle::new((0, 0), 5, color.stroke_width(2))
+                + Text::new(label, (8, -4), (FONT, 11).into_font().color(&color))
         }))?;
     }
     root.present()?;

@@ -54,7 +54,9 @@ impl<const N: usize> Moments<N> {
         let mean = self.mean()?;
         let mut out = [0.0; N];
         for i in 0..N {
-            out[i] = (self.sum_sq[i] / self.covered_s - mean[i] * mean[i]).max(0.0).sqrt();
+            out[i] = (self.sum_sq[i] / self.covered_s - mean[i] * mean[i])
+                .max(0.0)
+                .sqrt();
         }
         Some(out)
     }
@@ -129,8 +131,7 @@ impl<const N: usize> Series<N> {
                 let h = t_s[i] - t_s[i - 1];
                 longest = longest.max(h);
                 if h <= gap_limit_s {
-                    for k in 0..N {
-                        let (a, b) = (x[i - 1][k], x[i][k]);
+                    for (k, (&a, &b)) in x[i - 1].iter().zip(&x[i]).enumerate() {
                         acc.sum[k] += 0.5 * h * (a + b);
                         acc.sum_sq[k] += h * (a * a + a * b + b * b) / 3.0;
                     }
@@ -145,7 +146,11 @@ impl<const N: usize> Series<N> {
             samples: t_s.len(),
             non_finite_skipped: non_finite,
             duplicates_skipped: duplicates,
-            rate_hz: if median_dt > 0.0 { 1.0 / median_dt } else { 0.0 },
+            rate_hz: if median_dt > 0.0 {
+                1.0 / median_dt
+            } else {
+                0.0
+            },
             gaps,
             longest_gap_s: longest,
             gap_limit_s,
@@ -245,7 +250,8 @@ impl<const N: usize> Series<N> {
                 let a = self.x[i][k];
                 let slope = (self.x[i + 1][k] - a) / h;
                 m.sum[k] += a * tau + 0.5 * slope * tau * tau;
-                m.sum_sq[k] += a * a * tau + a * slope * tau * tau + slope * slope * tau * tau * tau / 3.0;
+                m.sum_sq[k] +=
+                    a * a * tau + a * slope * tau * tau + slope * slope * tau * tau * tau / 3.0;
             }
             m.covered_s += tau;
         }
@@ -297,6 +303,16 @@ pub fn median_interval(t_s: &[f64]) -> f64 {
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
     *m
+}
+
+/// Most points a grid of the report may have (a day at 20 Hz is 1.7 million): a bogus timestamp
+/// far from the others must coarsen the grid, not exhaust the memory.
+pub const MAX_GRID_POINTS: usize = 5_000_000;
+
+/// The spacing for a grid over `span_s` at `rate_hz`, coarsened to stay within
+/// [`MAX_GRID_POINTS`].
+pub fn grid_spacing(span_s: f64, rate_hz: f64) -> f64 {
+    (1.0 / rate_hz).max(span_s / MAX_GRID_POINTS as f64)
 }
 
 /// A uniform time grid `t0 + k·dt`, `k = 0..n`.
@@ -383,7 +399,13 @@ mod tests {
 
     #[test]
     fn non_finite_and_repeated_samples_are_dropped() {
-        let s = Series::new([(0.0, [1.0]), (0.01, [f64::NAN]), (0.01, [2.0]), (0.01, [5.0]), (0.02, [3.0])]);
+        let s = Series::new([
+            (0.0, [1.0]),
+            (0.01, [f64::NAN]),
+            (0.01, [2.0]),
+            (0.01, [5.0]),
+            (0.02, [3.0]),
+        ]);
         assert_eq!(s.len(), 3);
         assert_eq!(s.info().non_finite_skipped, 1);
         assert_eq!(s.info().duplicates_skipped, 1);

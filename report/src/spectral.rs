@@ -85,7 +85,7 @@ pub struct CrossSpectrum {
 impl Welch {
     /// An estimator for `fs_hz` with segments of `nperseg` samples (even, ≥ 8); `None` otherwise.
     pub fn new(fs_hz: f64, nperseg: usize) -> Option<Self> {
-        if !(fs_hz.is_finite() && fs_hz > 0.0) || nperseg < 8 || nperseg % 2 != 0 {
+        if !(fs_hz.is_finite() && fs_hz > 0.0) || nperseg < 8 || !nperseg.is_multiple_of(2) {
             return None;
         }
         let window = hann(nperseg);
@@ -326,7 +326,12 @@ pub fn segment_starts(valid: &[bool], nperseg: usize, hop: usize) -> Vec<usize> 
 /// The segment length for `valid`: the largest power of two `≤ target` (and `≥ min_len`) that
 /// gives at least `min_segments` segments, else the largest that gives at least one; `None`
 /// when not even `min_len` fits.
-pub fn pick_nperseg(valid: &[bool], target: usize, min_len: usize, min_segments: usize) -> Option<usize> {
+pub fn pick_nperseg(
+    valid: &[bool],
+    target: usize,
+    min_len: usize,
+    min_segments: usize,
+) -> Option<usize> {
     let mut candidates = Vec::new();
     let mut n = target.max(min_len).next_power_of_two();
     if n > target {
@@ -474,7 +479,9 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let normal = Normal::new(0.0, 1.0).unwrap();
         let x: Vec<f64> = (0..40_000).map(|_| normal.sample(&mut rng)).collect();
-        let y: Vec<f64> = (0..x.len()).map(|i| if i >= 2 { x[i - 2] } else { 0.0 }).collect();
+        let y: Vec<f64> = (0..x.len())
+            .map(|i| if i >= 2 { x[i - 2] } else { 0.0 })
+            .collect();
         let w = Welch::new(100.0, 1024).unwrap();
         let c = w.cross(&x, &y, &vec![true; x.len()]);
         let coh = c.coherence();

@@ -420,47 +420,61 @@ impl Summary {
     /// reference (with the paper's numbers), the bandwidths, the filter's health.
     pub fn headline(&self) -> Vec<String> {
         let mut lines = Vec::new();
+        // The paper's window when the log is long enough, else the longest one that was.
         let primary = self.primary();
-        let w = self.primary_window_s;
-        match primary.and_then(|p| p.estimate_final) {
-            Some(e) => {
-                let mut line = format!(
-                    "sustained wind ({w:.0} s average): {:.1} kt from {:03.0}°",
-                    e.speed_kt, e.direction_from_deg
-                );
-                if let (Some(r), Some(info)) = (primary.and_then(|p| p.reference_final), &self.reference)
-                {
-                    line.push_str(&format!(
-                        " ({} {:.1} kt from {:03.0}°)",
-                        info.kind.name(),
-                        r.speed_kt,
-                        r.direction_from_deg
-                    ));
-                }
-                lines.push(line);
-            }
-            None => lines.push(format!(
-                "sustained wind: not evaluated ({})",
-                primary
-                    .and_then(|p| p.note.clone())
-                    .unwrap_or_else(|| "no estimate".to_owned())
-            )),
+        let shown = primary.filter(|p| p.evaluated).or_else(|| {
+            self.sustained
+                .iter()
+                .filter(|s| s.evaluated)
+                .max_by(|a, b| a.window_s.total_cmp(&b.window_s))
+        });
+        if let Some(p) = primary.filter(|p| !p.evaluated) {
+            lines.push(format!(
+                "sustained wind ({:.0} s average): {}",
+                p.window_s,
+                p.note.as_deref().unwrap_or("not evaluated")
+            ));
         }
-        match (&self.reference, primary) {
-            (None, _) => lines.push(format!("accuracy: not evaluated: {}", self.reference_note)),
-            (Some(info), Some(p)) => match (p.speed_error_kt, p.direction_error_deg) {
+        let Some(p) = shown else {
+            if self.reference.is_none() {
+                lines.push(format!("accuracy: {}", self.reference_note));
+            }
+            return self.finish_headline(lines);
+        };
+        let w = p.window_s;
+        if let Some(e) = p.estimate_final {
+            let mut line = format!(
+                "sustained wind ({w:.0} s average): {:.1} kt from {:03.0}°",
+                e.speed_kt, e.direction_from_deg
+            );
+            if let (Some(r), Some(info)) = (p.reference_final, &self.reference) {
+                line.push_str(&format!(
+                    " ({} {:.1} kt from {:03.0}°)",
+                    info.kind.name(),
+                    r.speed_kt,
+                    r.direction_from_deg
+                ));
+            }
+            lines.push(line);
+        }
+        let paper = if (w - self.primary_window_s).abs() < 1e-9 {
+            format!(
+                " (paper: {:.1} kt / {:.1}°, max {:.1} kt / {:.1}°)",
+                PAPER_RMS_KT_DEG.0, PAPER_RMS_KT_DEG.1, PAPER_MAX_KT_DEG.0, PAPER_MAX_KT_DEG.1
+            )
+        } else {
+            String::new()
+        };
+        match &self.reference {
+            None => lines.push(format!("accuracy: {}", self.reference_note)),
+            Some(info) => match (p.speed_error_kt, p.direction_error_deg) {
                 (Some(s), Some(d)) => lines.push(format!(
-                    "error vs {} ({w:.0} s): speed RMS {:.2} kt, max {:.2} kt; direction RMS {:.1}°, max {:.1}° \
-                     (paper: {:.1} kt / {:.1}°, max {:.1} kt / {:.1}°)",
+                    "error vs {} ({w:.0} s): speed RMS {:.2} kt, max {:.2} kt; direction RMS {:.1}°, max {:.1}°{paper}",
                     info.kind.name(),
                     s.rms,
                     s.max_abs,
                     d.rms,
                     d.max_abs,
-                    PAPER_RMS_KT_DEG.0,
-                    PAPER_RMS_KT_DEG.1,
-                    PAPER_MAX_KT_DEG.0,
-                    PAPER_MAX_KT_DEG.1
                 )),
                 (Some(s), None) => lines.push(format!(
                     "error vs {} ({w:.0} s): speed RMS {:.2} kt, max {:.2} kt; direction not compared (calm)",
@@ -468,18 +482,25 @@ impl Summary {
                     s.rms,
                     s.max_abs
                 )),
-                _ => lines.push(format!(
-                    "error vs {}: not evaluated ({})",
-                    info.kind.name(),
-                    p.note.clone().unwrap_or_default()
-                )),
+                _ => {}
             },
-            (Some(_), None) => {}
         }
+        self.finish_headline(lines)
+    }
+
+    fn finish_headline(&self, mut lines: Vec<String>) -> Vec<String> {
         if self.reference.is_some() && self.spectra.evaluated {
             let bw = |axis: &str| {
-                self.bandwidth_radps("ned", axis)
-                    .map_or_else(|| "–".to_owned(), |b| format!("{b:.1}"))
+                let a = self
+                    .spectra
+                    .axes
+                    .iter()
+                    .find(|a| a.frame == "ned" && a.axis == axis);
+                match a.map(|a| (a.bandwidth_radps, a.limited_by)) {
+                    Some((Some(b), Some(BandLimit::Nyquist))) => format!("≥{b:.1}"),
+                    Some((Some(b), _)) => format!("{b:.1}"),
+                    _ => "–".to_owned(),
+                }
             };
             lines.push(format!(
                 "tracking bandwidth (coherence ≥ 0.5, ±3 dB): N {} E {} D {} rad/s (paper: horizontal {:.0}, vertical {:.0})",

@@ -77,21 +77,23 @@ fn perturbations(
             [1.0, 0.0]
         };
         // Across: the along unit turned 90° clockwise seen from above (to the right).
-        out[2].push(Some([d[0] * u[0] + d[1] * u[1], -d[0] * u[1] + d[1] * u[0], d[2]]));
+        out[2].push(Some([
+            d[0] * u[0] + d[1] * u[1],
+            -d[0] * u[1] + d[1] * u[0],
+            d[2],
+        ]));
     }
     out
 }
 
 fn moving_sigma_of(grid: &Grid, d: &[Option<[f64; 3]>]) -> Vec<Option<[f64; 3]>> {
-    let series = Series::new(
-        grid.times()
-            .zip(d)
-            .filter_map(|(t, v)| v.map(|v| (t, v))),
-    );
+    let series = Series::new(grid.times().zip(d).filter_map(|(t, v)| v.map(|v| (t, v))));
     grid.times()
         .map(|t| {
             let m = series.moments(t - WINDOW_S, t);
-            (m.covered_s >= MIN_FILL * WINDOW_S).then(|| m.std()).flatten()
+            (m.covered_s >= MIN_FILL * WINDOW_S)
+                .then(|| m.std())
+                .flatten()
         })
         .collect()
 }
@@ -110,7 +112,8 @@ pub fn moving_sigma(
         (Some(r), Some(g)) => Some(perturbations(grid, r, g, attitude)),
         _ => None,
     };
-    let est_s: Vec<Vec<Option<[f64; 3]>>> = est_d.iter().map(|d| moving_sigma_of(grid, d)).collect();
+    let est_s: Vec<Vec<Option<[f64; 3]>>> =
+        est_d.iter().map(|d| moving_sigma_of(grid, d)).collect();
     let ref_s: Option<Vec<Vec<Option<[f64; 3]>>>> = ref_d
         .as_ref()
         .map(|rd| rd.iter().map(|d| moving_sigma_of(grid, d)).collect());
@@ -189,7 +192,11 @@ pub fn moving_sigma(
             "not evaluated: the moving σ needs the {WINDOW_S:.0} s mean W0 and then half a window of δW \
              ({:.0} s of overlapping estimate{}); the log has {:.1} s",
             WINDOW_S * (1.0 + MIN_FILL),
-            if reference.is_some() { " and reference" } else { "" },
+            if reference.is_some() {
+                " and reference"
+            } else {
+                ""
+            },
             est.info().last_s - est.info().first_s
         ));
         return (summary, None);

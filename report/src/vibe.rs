@@ -45,7 +45,9 @@ pub const TOPIC: &str = "/sensors/imu";
 /// The notch-filter's output, compared when present.
 pub const FILTERED_TOPIC: &str = "/filtered/imu";
 /// Axis names, in the order of the notch filter's channels.
-pub const AXES: [&str; 6] = ["gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z"];
+pub const AXES: [&str; 6] = [
+    "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
+];
 
 /// Bin spacing aimed at, Hz.
 pub const TARGET_RESOLUTION_HZ: f64 = 0.1;
@@ -323,7 +325,13 @@ fn width_hz(l: &[f64], k: usize, peak_db: f64, df: f64) -> f64 {
 }
 
 /// Lines of one axis.
-fn axis_peaks(axis: &str, l: &[f64], floor: &[f64], df: f64, nyquist_bin: usize) -> Vec<PeakOnAxis> {
+fn axis_peaks(
+    axis: &str,
+    l: &[f64],
+    floor: &[f64],
+    df: f64,
+    nyquist_bin: usize,
+) -> Vec<PeakOnAxis> {
     let k_lo = ((MIN_PEAK_HZ / df).ceil() as usize).max(2);
     let k_hi = nyquist_bin.saturating_sub(2).min(l.len().saturating_sub(3));
     let mut candidates: Vec<usize> = Vec::new();
@@ -411,7 +419,8 @@ fn recommend(peaks: &mut [VibePeak], rate_hz: f64, df: f64) -> Vec<NotchSuggesti
             peaks[i].recommended = true;
             peaks[i].reason = "notch".to_owned();
         } else {
-            peaks[i].reason = format!("no notch: only the {MAX_NOTCHES} most prominent lines get one");
+            peaks[i].reason =
+                format!("no notch: only the {MAX_NOTCHES} most prominent lines get one");
         }
     }
     let fundamental = peaks
@@ -423,7 +432,8 @@ fn recommend(peaks: &mut [VibePeak], rate_hz: f64, df: f64) -> Vec<NotchSuggesti
     for p in peaks.iter_mut() {
         if let Some(f1) = fundamental {
             let n = (p.frequency_hz / f1).round();
-            if n >= 2.0 && (p.frequency_hz - n * f1).abs() <= (2.0 * df).max(0.01 * p.frequency_hz) {
+            if n >= 2.0 && (p.frequency_hz - n * f1).abs() <= (2.0 * df).max(0.01 * p.frequency_hz)
+            {
                 p.harmonic = Some(n as u32);
             }
         }
@@ -478,7 +488,9 @@ fn notch_toml(summary: &VibeSummary, source_name: &str) -> String {
     t.push_str("#\n");
     for p in &summary.peaks {
         let axes: Vec<&str> = p.axes.iter().map(|a| a.axis.as_str()).collect();
-        let h = p.harmonic.map_or_else(String::new, |h| format!(" ({h} x fundamental)"));
+        let h = p
+            .harmonic
+            .map_or_else(String::new, |h| format!(" ({h} x fundamental)"));
         let _ = writeln!(
             t,
             "#   {:8.3} Hz  +{:5.1} dB on {}{h}: {}",
@@ -492,7 +504,11 @@ fn notch_toml(summary: &VibeSummary, source_name: &str) -> String {
     let _ = writeln!(t, "nominal_rate_hz = {:?}", nominal_rate(summary.rate_hz));
     t.push_str("rate_tolerance = 0.05\nrate_window = 16\nsource = \"config\"\n");
     for n in &summary.notches {
-        let _ = writeln!(t, "\n[[notch]]\ncentre_hz = {:.3}\nq = {:?}", n.centre_hz, n.q);
+        let _ = writeln!(
+            t,
+            "\n[[notch]]\ncentre_hz = {:.3}\nq = {:?}",
+            n.centre_hz, n.q
+        );
     }
     t
 }
@@ -561,7 +577,10 @@ pub fn survey_with_curves(
     let notches = recommend(&mut peaks, ch.rate_hz, df);
     let mut notes = Vec::new();
     if ch.non_finite > 0 {
-        notes.push(format!("{} samples with a non-finite value were skipped", ch.non_finite));
+        notes.push(format!(
+            "{} samples with a non-finite value were skipped",
+            ch.non_finite
+        ));
     }
     if ch.breaks > 0 {
         notes.push(format!(
@@ -598,7 +617,8 @@ pub fn survey_with_curves(
                 .iter()
                 .filter_map(|on| {
                     let a = AXES.iter().position(|n| *n == on.axis)?;
-                    let raw = spectral::interpolate(&freq_hz, &curves.axes[a].psd_db, on.frequency_hz)?;
+                    let raw =
+                        spectral::interpolate(&freq_hz, &curves.axes[a].psd_db, on.frequency_hz)?;
                     let filt = spectral::interpolate(
                         &freq_hz,
                         curves.axes[a].filtered_db.as_deref()?,
@@ -664,9 +684,10 @@ pub fn survey_capture(
 /// names its file.
 pub fn run_vibe(capture: &Path, out_dir: &Path) -> Result<VibeSummary, ReportError> {
     let cap = heliwind_shared::capture::read_capture(capture)?;
-    let name = capture
-        .file_name()
-        .map_or_else(|| capture.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let name = capture.file_name().map_or_else(
+        || capture.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     let (mut summary, curves) =
         survey_capture(&cap, &name).map_err(|source| ReportError::Analysis {
             file: capture.display().to_string(),

@@ -131,3 +131,35 @@ fn a_perfect_estimate_has_consistent_turbulence_and_unit_coherence() {
         assert!(at1.coherence > 0.99 && at1.ratio_db.abs() < 0.1, "{a:?}");
     }
 }
+
+#[test]
+fn published_wind_reports_are_checked_against_the_reports_own_average() {
+    use heliwind_shared::messages::WindReport;
+    // A steady estimate of 10 kt from 120°: any 60 s average of it is that wind.
+    let steady = vec![mean_wind(); (200.0 * BASE_HZ) as usize];
+    let mut c = capture(&steady, Some(&steady), 0.0);
+    for (i, t_s) in (61..200).step_by(10).enumerate() {
+        // Every third report is 1 kt too fast.
+        let speed_kt = if i % 3 == 0 { 11.0 } else { 10.0 };
+        c.records.push(record(
+            "/wind/report",
+            i as u32,
+            WindReport {
+                t_ns: t_s as u64 * 1_000_000_000,
+                window_s: 60.0,
+                fill: 1.0,
+                speed_kt,
+                direction_from_deg: 120.0,
+                ..Default::default()
+            },
+        ));
+    }
+    let s = analyse(&c, ReferenceChoice::Auto).unwrap();
+    let check = s.wind_report_check.unwrap();
+    assert_eq!(check.compared, 14);
+    assert!(
+        (check.max_speed_difference_kt - 1.0).abs() < 1e-6,
+        "{check:?}"
+    );
+    assert!(check.max_direction_difference_deg < 1e-6, "{check:?}");
+}

@@ -1,5 +1,5 @@
-use heliwind_report::{ReferenceChoice, analyse};
 use heliwind_report::spectral::BandLimit;
+use heliwind_report::{ReferenceChoice, analyse};
 
 use crate::common::*;
 
@@ -26,27 +26,25 @@ fn an_estimate_lagging_at_two_radps_has_a_two_radps_bandwidth_on_every_axis() {
     }
 }
 
-/// An estimate that is the reference plus independent white noise: the band ends where the noise
-/// PSD reaches the reference's, where coherence falls to 0.5 and the ratio rises to +3 dB
-/// together. Reference: σ 1 m/s through a first-order low-pass at 5 rad/s, one-sided PSD
-/// 20/(ω² + 25) (m/s)²/Hz; noise: white, σ 4 m/s at 200 Hz, 16/100 (m/s)²/Hz. They are equal at
-/// ω = 10 rad/s.
+/// An estimate that follows the reference below 10 rad/s and is unrelated to it above (the
+/// same spectrum, an independent signal): the coherence, not the ratio, ends the band, at
+/// 10 rad/s.
 #[test]
-fn an_estimate_with_white_noise_is_tracked_until_the_noise_reaches_the_wind() {
-    let truth = turbulent_wind(600.0, 22, wind_from(8.0, 250.0), [1.0, 1.0, 1.0], 5.0);
-    let noise = turbulent_wind(600.0, 23, [0.0; 3], [4.0, 4.0, 4.0], 1.0e4);
-    let est: Vec<[f64; 3]> = truth
-        .iter()
-        .zip(&noise)
-        .map(|(a, n)| [a[0] + n[0], a[1] + n[1], a[2] + n[2]])
-        .collect();
+fn an_estimate_unrelated_to_the_reference_above_ten_radps_is_tracked_to_ten_radps() {
+    let truth = turbulent_wind(600.0, 22, wind_from(8.0, 250.0), [1.0, 1.0, 1.0], 20.0);
+    let other = turbulent_wind(600.0, 23, wind_from(8.0, 250.0), [1.0, 1.0, 1.0], 20.0);
+    let est = spectral_splice(&truth, &other, 10.0);
     let s = analyse(&capture(&est, Some(&truth), 0.7), ReferenceChoice::Auto).unwrap();
     for a in s.spectra.axes.iter().filter(|a| a.frame == "ned") {
         let bw = a.bandwidth_radps.unwrap();
-        assert!((bw - 10.0).abs() < 1.5, "{a:?}");
+        assert!((bw - 10.0).abs() < 0.5, "{a:?}");
+        assert_eq!(a.limited_by, Some(BandLimit::Coherence), "{a:?}");
+        let at5 = a.response.iter().find(|p| p.radps == 5.0).unwrap();
+        assert!(at5.coherence > 0.95 && at5.ratio_db.abs() < 0.5, "{at5:?}");
+        let at20 = a.response.iter().find(|p| p.radps == 20.0).unwrap();
         assert!(
-            matches!(a.limited_by, Some(BandLimit::RatioHigh | BandLimit::Coherence)),
-            "{a:?}"
+            at20.coherence < 0.2 && at20.ratio_db.abs() < 1.5,
+            "{at20:?}"
         );
     }
 }

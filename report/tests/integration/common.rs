@@ -35,7 +35,7 @@ pub fn turbulent_wind(
     let dt = 1.0 / BASE_HZ;
     let a = (-corner_radps * dt).exp();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let normal = Normal::new(0.0, 1.0).unwrap();
+    let normal = Normal::new(0.0, 1.0).expect("unit normal");
     let mut state = [0.0; 3];
     for (i, s) in state.iter_mut().enumerate() {
         *s = sigma[i] * normal.sample(&mut rng);
@@ -173,12 +173,20 @@ pub fn rotate_horizontal(w: [f64; 3], deg: f64) -> [f64; 3] {
 /// `2·f1_hz` on every axis, white noise, a slow 0.3 Hz manoeuvre and gravity on z.
 pub fn vibrating_imu(duration_s: f64, seed: u64, f1_hz: f64, with_lines: bool) -> Vec<Imu> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let normal = Normal::new(0.0, 1.0).unwrap();
+    let normal = Normal::new(0.0, 1.0).expect("unit normal");
     let n = (duration_s * BASE_HZ) as usize;
     let tau = std::f64::consts::TAU;
     // Per axis: (1/rev amplitude, 2/rev amplitude, noise σ, manoeuvre amplitude, phase).
-    let gyro = [(0.02, 0.008, 0.003, 0.05, 0.3), (0.015, 0.01, 0.003, 0.04, 1.1), (0.01, 0.012, 0.003, 0.02, 2.0)];
-    let accel = [(0.3, 0.6, 0.05, 0.3, 0.7), (0.25, 0.5, 0.05, 0.3, 1.9), (0.4, 0.9, 0.05, 0.2, 2.6)];
+    let gyro = [
+        (0.02, 0.008, 0.003, 0.05, 0.3),
+        (0.015, 0.01, 0.003, 0.04, 1.1),
+        (0.01, 0.012, 0.003, 0.02, 2.0),
+    ];
+    let accel = [
+        (0.3, 0.6, 0.05, 0.3, 0.7),
+        (0.25, 0.5, 0.05, 0.3, 1.9),
+        (0.4, 0.9, 0.05, 0.2, 2.6),
+    ];
     let on = if with_lines { 1.0 } else { 0.0 };
     (0..n)
         .map(|k| {
@@ -200,4 +208,40 @@ pub fn vibrating_imu(duration_s: f64, seed: u64, f1_hz: f64, with_lines: bool) -
             }
         })
         .collect()
+}
+
+/// Per axis, the spectrum of `low` below `cut_radps` and of `high` above it (an ideal split
+/// by FFT over the whole record; both at the base rate).
+pub fn spectral_splice(low: &[[f64; 3]], high: &[[f64; 3]], cut_radps: f64) -> Vec<[f64; 3]> {
+    use rustfft::FftPlanner;
+    use rustfft::num_complex::Complex;
+    let n = low.len().min(high.len());
+    let mut planner = FftPlanner::new();
+    let forward = planner.plan_fft_forward(n);
+    let inverse = planner.plan_fft_inverse(n);
+    let mut out = vec![[0.0; 3]; n];
+    for axis in 0..3 {
+        let mut a: Vec<Complex<f64>> = low[..n]
+            .iter()
+            .map(|v| Complex::new(v[axis], 0.0))
+            .collect();
+        let mut b: Vec<Complex<f64>> = high[..n]
+            .iter()
+            .map(|v| Complex::new(v[axis], 0.0))
+            .collect();
+        forward.process(&mut a);
+        forward.process(&mut b);
+        for k in 0..n {
+            // Bin k and its mirror n − k carry the frequency min(k, n − k)·fs/n.
+            let f_radps = std::f64::consts::TAU * k.min(n - k) as f64 * BASE_HZ / n as f64;
+            if f_radps >= cut_radps && k != 0 {
+                a[k] = b[k];
+            }
+        }
+        inverse.process(&mut a);
+        for (o, v) in out.iter_mut().zip(&a) {
+            o[axis] = v.re / n as f64;
+        }
+    }
+    out
 }

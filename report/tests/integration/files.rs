@@ -11,7 +11,11 @@ fn png_size(path: &Path) -> (u32, u32) {
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
     assert_eq!(&bytes[12..16], b"IHDR");
     let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
-    assert!(bytes.len() > 5_000, "{} is suspiciously small", path.display());
+    assert!(
+        bytes.len() > 5_000,
+        "{} is suspiciously small",
+        path.display()
+    );
     (be(16), be(20))
 }
 
@@ -21,7 +25,9 @@ fn write_log(path: &Path, seconds: f64, with_truth: bool) {
     let c = capture(&est, with_truth.then_some(truth.as_slice()), 0.3);
     let mut w = CaptureWriter::create(path).unwrap();
     for r in &c.records {
-        r.message.write_to(&mut w, &r.topic, r.publish_time).unwrap();
+        r.message
+            .write_to(&mut w, &r.topic, r.publish_time)
+            .unwrap();
     }
     w.finish().unwrap();
 }
@@ -53,7 +59,9 @@ fn run_report_on_a_written_log_produces_the_summary_the_report_and_the_plots() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["reference"]["kind"], "truth");
     assert_eq!(json["schema"], "heliwind.report.v1");
-    let rms = json["sustained"][1]["direction_error_deg"]["rms"].as_f64().unwrap();
+    let rms = json["sustained"][1]["direction_error_deg"]["rms"]
+        .as_f64()
+        .unwrap();
     assert!((rms - 4.0).abs() < 0.3, "{rms}");
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     for name in ["dial.png", "spectra_ned.png", "sustained.png"] {
@@ -96,7 +104,10 @@ fn errors_name_the_file() {
     w.finish().unwrap();
     let e = run_report(&raw, dir.path(), ReferenceChoice::Auto).unwrap_err();
     assert!(matches!(e, ReportError::Analysis { .. }), "{e}");
-    assert!(e.to_string().contains("raw.mcap") && e.to_string().contains("/estimate/wind"), "{e}");
+    assert!(
+        e.to_string().contains("raw.mcap") && e.to_string().contains("/estimate/wind"),
+        "{e}"
+    );
     // Too short for the survey.
     let e = run_vibe(&raw, dir.path()).unwrap_err();
     assert!(e.to_string().contains("raw.mcap"), "{e}");

@@ -1,5 +1,8 @@
 //! heliwind-report's integration tests, in one binary.
 
+// Test helpers outside #[test] functions unwrap too: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 // Sustained-wind accuracy on synthetic logs with known errors (bias, rotation, north wrap, lag).

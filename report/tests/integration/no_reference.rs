@@ -10,7 +10,11 @@ fn a_log_without_a_reference_reports_the_estimate_alone_and_says_so() {
     assert!(s.reference.is_none());
     let json: serde_json::Value = serde_json::to_value(&s).unwrap();
     assert!(json.get("reference").unwrap().is_null(), "{json}");
-    assert!(s.reference_note.contains("no reference"), "{}", s.reference_note);
+    assert!(
+        s.reference_note.contains("no reference"),
+        "{}",
+        s.reference_note
+    );
     let md = markdown::render(&s);
     assert!(md.contains("No reference"), "{md}");
     assert!(md.contains("estimate alone"), "{md}");
@@ -24,7 +28,12 @@ fn a_log_without_a_reference_reports_the_estimate_alone_and_says_so() {
     assert!(s.spectra.evaluated);
     assert!(s.spectra.axes.iter().all(|a| a.bandwidth_radps.is_none()));
     assert!(s.turbulence.evaluated);
-    assert!(s.turbulence.axes.iter().all(|a| a.reference_mean_sigma_mps.is_none()));
+    assert!(
+        s.turbulence
+            .axes
+            .iter()
+            .all(|a| a.reference_mean_sigma_mps.is_none())
+    );
     assert!(s.instantaneous.is_none());
     let h = s.headline();
     assert!((2..=4).contains(&h.len()), "{h:?}");
@@ -44,8 +53,19 @@ fn an_explicitly_chosen_reference_that_is_absent_is_an_error() {
 
 #[test]
 fn reference_choices_parse_from_the_command_line_words() {
-    assert_eq!("truth".parse::<ReferenceChoice>(), Ok(ReferenceChoice::Truth));
-    assert_eq!("anemometer".parse::<ReferenceChoice>(), Ok(ReferenceChoice::Anemometer));
+    assert_eq!(
+        "truth".parse::<ReferenceChoice>(),
+        Ok(ReferenceChoice::Truth)
+    );
+    assert_eq!(
+        "anemometer".parse::<ReferenceChoice>(),
+        Ok(ReferenceChoice::Anemometer)
+    );
     assert_eq!("auto".parse::<ReferenceChoice>(), Ok(ReferenceChoice::Auto));
-    assert!("gps".parse::<ReferenceChoice>().unwrap_err().contains("truth"));
+    assert!(
+        "gps"
+            .parse::<ReferenceChoice>()
+            .unwrap_err()
+            .contains("truth")
+    );
 }

@@ -6,8 +6,8 @@ use crate::common::*;
 
 const F1: f64 = 850.0 / 60.0;
 
-/// Amplitude of the sinusoid at `f_hz` in `x` (sampled at 200 Hz), by a single-bin DFT over a
-/// whole number of... as many samples as given; a line's power is this squared over 2.
+/// Amplitude of the sinusoid at `f_hz` in `x` (sampled at 200 Hz), by a single-frequency DFT
+/// over all of `x` (a line's power is this squared over 2).
 fn amplitude(x: &[f64], f_hz: f64) -> f64 {
     let (mut re, mut im) = (0.0, 0.0);
     for (k, v) in x.iter().enumerate() {
@@ -20,7 +20,13 @@ fn amplitude(x: &[f64], f_hz: f64) -> f64 {
 
 fn channel(imu: &[Imu], a: usize) -> Vec<f64> {
     imu.iter()
-        .map(|m| if a < 3 { m.gyro_radps[a] } else { m.accel_mps2[a - 3] })
+        .map(|m| {
+            if a < 3 {
+                m.gyro_radps[a]
+            } else {
+                m.accel_mps2[a - 3]
+            }
+        })
         .collect()
 }
 
@@ -32,7 +38,11 @@ fn the_survey_finds_the_rotor_lines_within_a_fifth_of_a_hertz() {
     assert_eq!(recommended.len(), 2, "{:#?}", s.peaks);
     assert!((recommended[0] - F1).abs() < 0.2, "{recommended:?}");
     assert!((recommended[1] - 2.0 * F1).abs() < 0.2, "{recommended:?}");
-    let two_per_rev = s.peaks.iter().find(|p| (p.frequency_hz - 2.0 * F1).abs() < 0.2).unwrap();
+    let two_per_rev = s
+        .peaks
+        .iter()
+        .find(|p| (p.frequency_hz - 2.0 * F1).abs() < 0.2)
+        .unwrap();
     assert_eq!(two_per_rev.harmonic, Some(2));
     // Both lines stand out on all six axes.
     for p in s.peaks.iter().filter(|p| p.recommended) {
@@ -79,11 +89,13 @@ fn the_recommended_config_loads_and_removes_the_lines_by_at_least_30_db() {
         let before = channel(&imu, a);
         let after = channel(&filtered, a);
         for f in [F1, 2.0 * F1] {
-            let drop_db = 20.0 * (amplitude(&after[skip..], f) / amplitude(&before[skip..], f)).log10();
+            let drop_db =
+                20.0 * (amplitude(&after[skip..], f) / amplitude(&before[skip..], f)).log10();
             assert!(drop_db <= -30.0, "axis {a} at {f:.2} Hz: {drop_db:.1} dB");
         }
         // The band the estimator uses (the 0.3 Hz manoeuvre) passes.
-        let slow = 20.0 * (amplitude(&after[skip..], 0.3) / amplitude(&before[skip..], 0.3)).log10();
+        let slow =
+            20.0 * (amplitude(&after[skip..], 0.3) / amplitude(&before[skip..], 0.3)).log10();
         assert!(slow.abs() < 0.1, "axis {a}: {slow} dB at 0.3 Hz");
     }
     // And the survey, shown the filtered signal as `/filtered/imu`, measures the drop too.
