@@ -433,9 +433,9 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     let l = &outcome.estimator_latency;
     if l.is_object() {
         println!(
-            "  latency IMU ingest → estimate published: p50 {} ms, p99 {} ms, max {:.3} ms ({} steps)",
-            l["p50_ms"],
-            l["p99_ms"],
+            "  latency IMU ingest → estimate published: p50 {:.2} ms, p99 {:.2} ms, max {:.3} ms ({} steps)",
+            l["p50_ms"].as_f64().unwrap_or(0.0),
+            l["p99_ms"].as_f64().unwrap_or(0.0),
             l["max_ms"].as_f64().unwrap_or(0.0),
             l["samples"]
         );
