@@ -1,6 +1,9 @@
 //! Each of the five service binaries alone: it starts, opens its ports, publishes
 //! `/health/<service>` at 1 Hz and exits 0 within a second of SIGTERM.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
 use std::time::{Duration, Instant};
 
 use heliwind_shared::ipc::Context;

@@ -5,7 +5,7 @@
 //!
 //! Loading is strict and two-stage, like every heliwind configuration: the raw serde types
 //! mirror the file (`deny_unknown_fields`, every key required except where noted), then
-//! [`EstimatorConfig::validate`] checks values and produces the types the code uses; errors
+//! `EstimatorConfig::validate` checks values and produces the types the code uses; errors
 //! name the file and the key. The shipped default `estimator.toml` is embedded
 //! ([`DEFAULT_CONFIG_TOML`]) and is what [`EstimatorConfig::builtin`] returns; its comments
 //! give the reasoning behind each number.

@@ -63,6 +63,13 @@ struct Args {
     summary: Option<PathBuf>,
 }
 
+/// Real-time pacing: the rate, and the supervisor's clock to follow after a restart.
+#[derive(Debug, Clone, Copy)]
+struct RealTime {
+    rate: f64,
+    follow_clock: Option<u64>,
+}
+
 struct Ports {
     imu: Publisher<Imu>,
     ins: Publisher<Ins>,
@@ -190,8 +197,10 @@ fn run(args: Args) -> anyhow::Result<()> {
             &mut window,
             &mut health,
             &mut counters,
-            rate,
-            args.follow_clock,
+            RealTime {
+                rate,
+                follow_clock: args.follow_clock,
+            },
         )?
     };
     health.publish(&counters, mono_ns())?;
@@ -338,9 +347,9 @@ fn publish_timed(
     window: &mut AckWindow,
     health: &mut HealthReporter,
     counters: &mut HealthCounters,
-    rate: f64,
-    follow_clock: Option<u64>,
+    timing: RealTime,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
+    let RealTime { rate, follow_clock } = timing;
     if !(rate.is_finite() && rate > 0.0) {
         bail!(BadInput(format!(
             "--rate must be a positive number, got {rate}"
