@@ -165,6 +165,38 @@ pub struct EstimatorConfig {
     pub filter: FilterConfig,
     /// Stage input handling.
     pub stage: StageConfig,
+    /// Real-time habits of the service process (the optional `[realtime]` table).
+    pub realtime: RealtimeConfig,
+}
+
+/// How the estimator process waits for its inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WakeMode {
+    /// Sleep in a WaitSet until the IMU topic's event arrives (the default).
+    #[default]
+    Event,
+    /// Busy-poll the inputs: only on a core dedicated to the estimator.
+    Poll,
+}
+
+/// The optional `[realtime]` table: what the service asks the system for at start-up. A
+/// refusal (no privilege, no such CPU) is a warning, not a failure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// Lock all memory (mlockall) and pre-fault the stack.
+    #[serde(default)]
+    pub lock_memory: bool,
+    /// SCHED_FIFO priority, 1–99.
+    #[serde(default)]
+    pub fifo_priority: Option<i32>,
+    /// The CPU to pin the process to.
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// Event wake-up or polling.
+    #[serde(default)]
+    pub wake: WakeMode,
 }
 
 #[derive(Debug, Deserialize)]
@@ -181,6 +213,8 @@ struct RawConfig {
     pitot: RawPitot,
     convergence: RawConvergence,
     stage: RawStage,
+    #[serde(default)]
+    realtime: RealtimeConfig,
 }
 
 #[derive(Debug, Deserialize)]
@@ -589,6 +623,18 @@ impl EstimatorConfig {
                 converged_wind_std_mps,
             },
             stage,
+            realtime: {
+                if let Some(p) = raw.realtime.fifo_priority
+                    && !(1..=99).contains(&p)
+                {
+                    return Err(ConfigError::invalid(
+                        file,
+                        "realtime.fifo_priority",
+                        format!("must be 1–99 (got {p})"),
+                    ));
+                }
+                raw.realtime
+            },
         })
     }
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Parser;
-use heliwind_estimator::config::EstimatorConfig;
+use heliwind_estimator::config::{EstimatorConfig, WakeMode};
 use heliwind_estimator::inbox::Inbox;
 use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
@@ -104,10 +104,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             )));
         }
     }
+    // The config's [realtime] table, overridden by the command line.
+    let rt = config.realtime;
+    let poll = args.poll || rt.wake == WakeMode::Poll;
     let granted = realtime::apply(&Realtime {
-        lock_memory: args.lock_memory,
-        fifo_priority: args.rt_priority,
-        cpu: args.cpu,
+        lock_memory: args.lock_memory || rt.lock_memory,
+        fifo_priority: args.rt_priority.or(rt.fifo_priority),
+        cpu: args.cpu.or(rt.cpu),
     });
     for w in &granted.warnings {
         tracing::warn!("real-time: {w}");
@@ -118,7 +121,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &args.service.namespace,
         args.service.iox2_config.as_deref(),
     )?;
-    let imu = ctx.subscriber(imu_topic, !args.poll)?;
+    let imu = ctx.subscriber(imu_topic, !poll)?;
     let ins = ctx.subscriber(topics::SENSORS_INS, false)?;
     let air = ctx.subscriber(topics::SENSORS_AIR, false)?;
     let controls = ctx.subscriber(topics::FCS_CONTROLS, false)?;
@@ -190,7 +193,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         Ok(Flow::Continue)
     };
-    if args.poll {
+    if poll {
         // A dedicated core: spin on the inputs, tick health every 250 ms.
         let mut next_tick = mono_ns();
         while !ipc::signals::stop_requested() {
