@@ -80,9 +80,10 @@ pub struct RunArgs {
     /// Pipeline configuration file (a table per service: notch-filter, estimator, wind-stats).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// sensor-bridge's source: a capture played at real time.
+    /// sensor-bridge's source: a capture played at real time. Without it no sensor-bridge is
+    /// started and the raw topics are expected from another publisher in the namespace.
     #[arg(long)]
-    pub capture: PathBuf,
+    pub capture: Option<PathBuf>,
     /// Where the logger writes.
     #[arg(long, default_value = "heliwind-log.mcap")]
     pub out: PathBuf,

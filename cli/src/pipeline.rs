@@ -479,8 +479,10 @@ pub struct LivePlan {
     pub config: Option<PathBuf>,
     /// Namespace of the live pipeline.
     pub namespace: String,
-    /// sensor-bridge's source: a capture played at real time (looping is not done).
-    pub capture: PathBuf,
+    /// sensor-bridge's source: a capture played at real time (no looping). Without one, no
+    /// sensor-bridge is started: the raw topics come from a publisher of the integrator's own
+    /// in the same namespace.
+    pub capture: Option<PathBuf>,
     /// The log.
     pub out: PathBuf,
     /// Vehicle-model file.
@@ -506,6 +508,8 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         restarts: u32,
         next_start: Instant,
         started_at: Instant,
+        /// Finished on purpose (sensor-bridge at the end of its capture): not restarted.
+        done: bool,
     }
     let args_of = |name: &'static str| -> Vec<String> {
         let mut a = vec!["--namespace".to_string(), plan.namespace.clone()];
@@ -519,7 +523,10 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
             "logger" => a.extend(["--out".into(), plan.out.display().to_string()]),
             "sensor-bridge" => a.extend([
                 "--capture".into(),
-                plan.capture.display().to_string(),
+                plan.capture
+                    .as_deref()
+                    .map(|c| c.display().to_string())
+                    .unwrap_or_default(),
                 "--rate".into(),
                 "1".into(),
                 "--follow-clock".into(),
@@ -539,6 +546,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         "sensor-bridge",
     ]
     .into_iter()
+    .filter(|name| *name != "sensor-bridge" || plan.capture.is_some())
     .map(|name| Supervised {
         name,
         args: args_of(name),
@@ -546,8 +554,14 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         restarts: 0,
         next_start: Instant::now(),
         started_at: Instant::now(),
+        done: false,
     })
     .collect();
+    if plan.capture.is_none() {
+        tracing::info!(
+            "no --capture: the raw topics are expected from another publisher in the namespace"
+        );
+    }
     tracing::info!(namespace = %plan.namespace, "supervising the live service set (Ctrl-C stops)");
     while !ipc::signals::stop_requested() {
         for s in &mut set {
@@ -557,7 +571,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                 if s.name == "sensor-bridge" && status.success() {
                     tracing::info!("sensor-bridge reached the end of its capture");
                     s.child = None;
-                    s.next_start = Instant::now() + Duration::from_secs(u64::MAX / 4);
+                    s.done = true;
                     continue;
                 }
                 if s.started_at.elapsed() > Duration::from_secs(60) {
@@ -570,7 +584,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                 s.child = None;
                 s.next_start = Instant::now() + backoff;
             }
-            if s.child.is_none() && Instant::now() >= s.next_start {
+            if s.child.is_none() && !s.done && Instant::now() >= s.next_start {
                 let mut cmd = Command::new(service_binary(s.name));
                 cmd.args(&s.args).stdin(Stdio::null());
                 cmd.env(ipc::RESTARTS_ENV, s.restarts.to_string());
