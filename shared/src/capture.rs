@@ -114,6 +114,12 @@ macro_rules! any_message {
 
         $( impl From<$variant> for AnyMessage {
             fn from(m: $variant) -> Self { AnyMessage::$variant(m) }
+        }
+        impl TryFrom<AnyMessage> for $variant {
+            type Error = ();
+            fn try_from(m: AnyMessage) -> Result<Self, ()> {
+                match m { AnyMessage::$variant(x) => Ok(x), _ => Err(()) }
+            }
         } )*
     };
 }
@@ -339,32 +345,6 @@ impl Capture {
         Ok(())
     }
 }
-
-macro_rules! try_from_any {
-    ($($variant:ident),*) => {$(
-        impl TryFrom<AnyMessage> for $variant {
-            type Error = ();
-            fn try_from(m: AnyMessage) -> Result<Self, ()> {
-                match m { AnyMessage::$variant(x) => Ok(x), _ => Err(()) }
-            }
-        }
-    )*};
-}
-try_from_any!(
-    Imu,
-    Ins,
-    Air,
-    Controls,
-    Anemometer,
-    TruthWind,
-    TruthState,
-    WindEstimate,
-    EstimatorState,
-    WindReport,
-    Health,
-    RotorSpeed,
-    Progress
-);
 
 /// Reads a whole capture; any structural or decoding problem is an error.
 pub fn read_capture(path: &Path) -> Result<Capture, CaptureError> {

@@ -283,22 +283,28 @@ impl Context {
         Ok((pubsub, event))
     }
 
+    /// Creates a port; if that fails, a dead process may still hold its slot: cleans up the dead
+    /// nodes and tries once more.
+    fn with_cleanup_retry<P, E: core::fmt::Debug>(
+        &self,
+        what: &'static str,
+        name: &str,
+        create: impl Fn() -> Result<P, E>,
+    ) -> Result<P, IpcError> {
+        create().or_else(|_| {
+            let _ = self
+                .node
+                .blocking_cleanup_dead_nodes(Duration::from_millis(50));
+            create().map_err(|e| open_err(what, name, e))
+        })
+    }
+
     /// Opens a publisher (and its notifier) on `topic`.
     pub fn publisher<T: Message>(&self, topic: Topic<T>) -> Result<Publisher<T>, IpcError> {
         let (pubsub, event) = self.services(topic)?;
-        let port = match pubsub.publisher_builder().create() {
-            Ok(p) => p,
-            Err(_) => {
-                // A dead publisher may still hold the slot: clean up and try once more.
-                let _ = self
-                    .node
-                    .blocking_cleanup_dead_nodes(Duration::from_millis(50));
-                pubsub
-                    .publisher_builder()
-                    .create()
-                    .map_err(|e| open_err("publisher", topic.name(), e))?
-            }
-        };
+        let port = self.with_cleanup_retry("publisher", topic.name(), || {
+            pubsub.publisher_builder().create()
+        })?;
         let notifier = event
             .notifier_builder()
             .create()
@@ -320,18 +326,9 @@ impl Context {
         wake: bool,
     ) -> Result<Subscriber<T>, IpcError> {
         let (pubsub, event) = self.services(topic)?;
-        let port = match pubsub.subscriber_builder().create() {
-            Ok(p) => p,
-            Err(_) => {
-                let _ = self
-                    .node
-                    .blocking_cleanup_dead_nodes(Duration::from_millis(50));
-                pubsub
-                    .subscriber_builder()
-                    .create()
-                    .map_err(|e| open_err("subscriber", topic.name(), e))?
-            }
-        };
+        let port = self.with_cleanup_retry("subscriber", topic.name(), || {
+            pubsub.subscriber_builder().create()
+        })?;
         let listener = if wake {
             Some(
                 event
