@@ -11,8 +11,9 @@ use crate::pipeline::{self, LivePlan, Pacing, ReplayPlan};
 /// `heliwind demo`.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// Where to write the log (and the simulated capture next to it).
-    #[arg(long, default_value = "heliwind-demo.mcap")]
+    /// The folder for everything the demo writes: `capture.mcap` (the simulated flight),
+    /// `vehicle.toml`, `log.mcap` (the pipeline's log) and `report/`.
+    #[arg(long, default_value = "heliwind-demo")]
     pub out: PathBuf,
 }
 
@@ -124,15 +125,12 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     const SEED: u64 = 1;
     let scenario = heliwind_sim::Scenario::by_name(SCENARIO)
         .ok_or_else(|| anyhow::anyhow!("the built-in scenario `{SCENARIO}` is missing"))?;
-    let stem = a
-        .out
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("heliwind-demo")
-        .to_owned();
-    let capture = a.out.with_file_name(format!("{stem}.capture.mcap"));
-    let vehicle_path = a.out.with_file_name(format!("{stem}.vehicle.toml"));
-    let report_dir = a.out.with_file_name(format!("{stem}-report"));
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating the demo folder {}", a.out.display()))?;
+    let capture = a.out.join("capture.mcap");
+    let vehicle_path = a.out.join("vehicle.toml");
+    let log = a.out.join("log.mcap");
+    let report_dir = a.out.join("report");
 
     println!("heliwind demo: the paper's hover test, simulated, through the five services");
     let ratio = scenario.truth.mass_ratio.unwrap_or(1.0);
@@ -160,15 +158,15 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
         capture: capture.clone(),
         vehicle: Some(vehicle_path),
         config: None,
-        out: a.out.clone(),
+        out: log.clone(),
         pacing: Pacing::Max,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
     let report =
-        heliwind_report::run_report(&a.out, &report_dir, heliwind_report::ReferenceChoice::Auto)
-            .with_context(|| format!("reporting on {}", a.out.display()))?;
+        heliwind_report::run_report(&log, &report_dir, heliwind_report::ReferenceChoice::Auto)
+            .with_context(|| format!("reporting on {}", log.display()))?;
     println!("  accuracy against truth ({}):", report_dir.display());
     for line in report.headline() {
         println!("    {line}");

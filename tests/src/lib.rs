@@ -167,6 +167,76 @@ pub fn bin(name: &str) -> PathBuf {
     bin_dir().join(name)
 }
 
+/// The Python interpreter of the project's own test environment, made on first use.
+///
+/// The environment lives in `target/pyenv`, is made with `python3 -m venv` and holds exactly
+/// `tests/requirements.txt`; it is remade when that file changes. Concurrent test processes
+/// (nextest runs each test in its own) serialise on a lock file, so it is made once. Nothing is
+/// installed outside `target/`. Panics with what is missing when it cannot be made: a test
+/// that needs Python never passes by skipping.
+pub fn python() -> PathBuf {
+    match python_env() {
+        Ok(python) => python,
+        Err(e) => panic!("the tests' Python environment cannot be made: {e:#}"),
+    }
+}
+
+fn python_env() -> anyhow::Result<PathBuf> {
+    use anyhow::Context;
+    let requirements_path = project_root().join("tests/requirements.txt");
+    let requirements = std::fs::read_to_string(&requirements_path)
+        .with_context(|| format!("reading {}", requirements_path.display()))?;
+    let target = bin_dir()
+        .parent()
+        .map(Path::to_path_buf)
+        .context("the test executable is not inside a cargo target directory")?;
+    let env = target.join("pyenv");
+    let python = env.join("bin/python");
+    let stamp = env.join("requirements.txt");
+
+    let lock_path = target.join("pyenv.lock");
+    let lock = std::fs::File::create(&lock_path)
+        .with_context(|| format!("creating {}", lock_path.display()))?;
+    // SAFETY: flock(2) on a file descriptor this function owns; released when `lock` closes.
+    if unsafe { libc::flock(std::os::fd::AsRawFd::as_raw_fd(&lock), libc::LOCK_EX) } != 0 {
+        return Err(std::io::Error::last_os_error())
+            .with_context(|| format!("locking {}", lock_path.display()));
+    }
+    if python.exists() && std::fs::read_to_string(&stamp).ok().as_ref() == Some(&requirements) {
+        return Ok(python);
+    }
+    if env.exists() {
+        std::fs::remove_dir_all(&env).with_context(|| format!("removing {}", env.display()))?;
+    }
+    run(Command::new("python3").args(["-m", "venv"]).arg(&env))
+        .context("python3 with its venv module is needed (Debian: python3-venv)")?;
+    run(Command::new(&python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(&requirements_path))
+    .with_context(|| format!("installing {}", requirements_path.display()))?;
+    std::fs::write(&stamp, &requirements)
+        .with_context(|| format!("writing {}", stamp.display()))?;
+    Ok(python)
+}
+
+fn run(cmd: &mut Command) -> anyhow::Result<()> {
+    let out = cmd.output().map_err(|e| anyhow::anyhow!("{cmd:?}: {e}"))?;
+    anyhow::ensure!(
+        out.status.success(),
+        "{cmd:?} failed ({}): {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    Ok(())
+}
+
 /// The project root.
 pub fn project_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

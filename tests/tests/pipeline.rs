@@ -14,7 +14,7 @@ use heliwind_shared::capture::{
     AnyMessage, Capture, CaptureWriter, read_capture, read_capture_lenient,
 };
 use heliwind_shared::messages::{Imu, Message, WindEstimate};
-use heliwind_tests::{Proc, bin, project_root, unique_namespace};
+use heliwind_tests::{Proc, bin, project_root, python, unique_namespace};
 
 fn data(name: &str) -> PathBuf {
     project_root().join("tests/data").join(name)
@@ -202,11 +202,11 @@ fn the_python_mcap_reader_opens_every_log_and_each_message_validates() {
     let (status, stdout, stderr) = replay(&data("paper-closed-30s.mcap"), &log_path);
     assert_eq!(status, Some(0), "{stdout}\n{stderr}");
     for file in [data("paper-closed-30s.mcap"), log_path] {
-        let out = Command::new("python3")
+        let out = Command::new(python())
             .arg(data("validate_mcap.py"))
             .arg(&file)
             .output()
-            .expect("python3 is needed (CI installs its mcap and jsonschema packages)");
+            .expect("the tests' Python environment runs");
         let text = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success(),
