@@ -137,25 +137,23 @@ pub fn bin_dir() -> PathBuf {
 /// A workspace binary by name (`heliwind`, `heliwind-estimator`, …), built first if needed.
 ///
 /// The pipeline tests run the real service binaries, which are other packages' targets: cargo
-/// does not build them for this package's tests, so the first call builds them (same profile
-/// as the tests), and a test never runs a stale service.
+/// does not build them for this package's tests, so the first call builds them, in the same
+/// profile as the tests and with `--tests` in the selection. That is what `scripts/test.sh`
+/// builds before the tests: cargo resolves features per invocation, and a plain `--bins` build
+/// (no dev-dependencies) would compile most dependencies a second time with other features. So
+/// under the test command this is a no-op, and a test never runs a stale service.
 pub fn bin(name: &str) -> PathBuf {
     static BUILT: std::sync::OnceLock<()> = std::sync::OnceLock::new();
     BUILT.get_or_init(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
-        cmd.current_dir(project_root())
-            .args(["build", "--bins", "--quiet"]);
-        for p in [
-            "heliwind",
-            "heliwind-sensor-bridge",
-            "heliwind-notch-filter",
-            "heliwind-estimator",
-            "heliwind-wind-stats",
-            "heliwind-logger",
-        ] {
-            cmd.args(["-p", p]);
-        }
+        cmd.current_dir(project_root()).args([
+            "build",
+            "--workspace",
+            "--bins",
+            "--tests",
+            "--quiet",
+        ]);
         if bin_dir().ends_with("release") {
             cmd.arg("--release");
         }
