@@ -5,6 +5,7 @@
 // Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
 #![allow(clippy::unwrap_used)]
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};

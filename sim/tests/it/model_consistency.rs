@@ -4,9 +4,7 @@
 //! mismatches on it is not.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
-use common::run;
+use crate::common::run;
 use heliwind_shared::vehicle::{CONTROLS, STATES, Vehicle};
 use heliwind_sim::truth::{self, ACT, GRAVITY_MPS2, N, TruthModel};
 use heliwind_sim::{Mismatch, Sample, Scenario};

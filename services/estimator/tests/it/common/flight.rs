@@ -17,7 +17,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-const LQR_JSON: &str = include_str!("../data/r50_lqr.json");
+const LQR_JSON: &str = include_str!("../../data/r50_lqr.json");
 
 /// The LQR gain K (4 × 16): U = U0 − K x, x = [13 model perturbations, heading-frame position].
 pub fn lqr_gain() -> &'static SMatrix<f64, 4, 16> {

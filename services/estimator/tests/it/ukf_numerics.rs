@@ -2,9 +2,6 @@
 //! weights are the documented ones, the guarded Cholesky repairs what rounding breaks and
 //! refuses what is broken, errors leave the filter untouched, and the χ² quantiles match scipy.
 
-// Tests may unwrap (clippy.toml); these helpers are test code too.
-#![allow(clippy::unwrap_used)]
-
 use approx::assert_relative_eq;
 use heliwind_estimator::ukf::{
     MeasurementModel, ProcessModel, SigmaPoints, SigmaSet, Ukf, UkfConfig, UkfError, chi2_quantile,
@@ -355,7 +352,7 @@ fn group_nis_is_the_nis_of_the_group_sub_block() {
 
 #[test]
 fn chi2_quantiles_match_scipy() {
-    let text = include_str!("data/ukf_chi2_quantiles.txt");
+    let text = include_str!("../data/ukf_chi2_quantiles.txt");
     let mut checked = 0;
     for line in text.lines().filter(|l| l.starts_with("chi2 ")) {
         let f: Vec<&str> = line.split_whitespace().collect();

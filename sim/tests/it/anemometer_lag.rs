@@ -2,9 +2,7 @@
 //! speed later: the cross-correlation of the two peaks at that lag.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
-use common::{interp, run};
+use crate::common::{interp, run};
 use heliwind_sim::{KNOT_MPS, Sample, Scenario};
 
 fn cross_correlation_peak(a: &[(f64, f64)], b: &[(f64, f64)], t0: f64, t1: f64) -> f64 {

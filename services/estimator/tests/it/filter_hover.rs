@@ -1,15 +1,10 @@
 //! The wind filter on model-consistent hovers: still air estimates zero wind, a constant wind
 //! from any direction is found, a heading through ±180° does not disturb it.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
-mod common;
-
 use std::f64::consts::PI;
 
-use common::flight::{FlightSpec, Heading, fly, max_wind_error_after, mean_wind_after, run};
-use common::{constant_wind_config, r50};
+use crate::common::flight::{FlightSpec, Heading, fly, max_wind_error_after, mean_wind_after, run};
+use crate::common::{constant_wind_config, r50};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::messages::status;
 

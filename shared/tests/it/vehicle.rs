@@ -1,9 +1,6 @@
 //! The vehicle-file loader: every rejection of the contract, each with a bad file, and the
 //! error names the file, the key and the reason.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use heliwind_shared::vehicle::{DEFAULT_VEHICLE_TOML, Vehicle};
 
 fn good() -> String {

@@ -4,9 +4,6 @@
 //! both measurement-sigma modes, partial measurements, and a pendulum that spins through ±π
 //! with its angle treated as an angle.
 
-// Tests may unwrap (clippy.toml); these helpers are test code too.
-#![allow(clippy::unwrap_used)]
-
 use heliwind_estimator::ukf::{
     MeasurementModel, MeasurementSigmas, ProcessModel, SigmaSet, Ukf, UkfConfig, wrap_angle,
 };
@@ -190,30 +187,32 @@ fn check(text: &str) {
 
 #[test]
 fn julier_propagated_matches_filterpy() {
-    check(include_str!("data/ukf_pendulum_julier_propagated.txt"));
+    check(include_str!("../data/ukf_pendulum_julier_propagated.txt"));
 }
 
 #[test]
 fn merwe_propagated_matches_filterpy() {
-    check(include_str!("data/ukf_pendulum_merwe_propagated.txt"));
+    check(include_str!("../data/ukf_pendulum_merwe_propagated.txt"));
 }
 
 #[test]
 fn julier_redrawn_matches_filterpy_with_redrawn_points() {
-    check(include_str!("data/ukf_pendulum_julier_redrawn.txt"));
+    check(include_str!("../data/ukf_pendulum_julier_redrawn.txt"));
 }
 
 #[test]
 fn merwe_redrawn_matches_filterpy_with_redrawn_points() {
-    check(include_str!("data/ukf_pendulum_merwe_redrawn.txt"));
+    check(include_str!("../data/ukf_pendulum_merwe_redrawn.txt"));
 }
 
 #[test]
 fn spinning_pendulum_with_wrapped_angle_matches_filterpy() {
-    check(include_str!("data/ukf_pendulum_julier_angles.txt"));
+    check(include_str!("../data/ukf_pendulum_julier_angles.txt"));
 }
 
 #[test]
 fn spinning_pendulum_merwe_redrawn_with_wrapped_angle_matches_filterpy() {
-    check(include_str!("data/ukf_pendulum_merwe_angles_redrawn.txt"));
+    check(include_str!(
+        "../data/ukf_pendulum_merwe_angles_redrawn.txt"
+    ));
 }

@@ -2,9 +2,7 @@
 //! and of the frozen field as a hovering helicopter sees it.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
-use common::{band_mean, std_dev, welch};
+use crate::common::{band_mean, std_dev, welch};
 use heliwind_sim::dryden::{DrydenParams, SpatialDryden};
 use heliwind_sim::rng::{self, Stream};
 use heliwind_sim::wind::WindField;

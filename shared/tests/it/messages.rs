@@ -1,9 +1,6 @@
 //! Every message type: struct → JSON → struct is the identity, the JSON validates against the
 //! generated schema, and a message lacking a field is rejected naming the topic and the field.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::collections::BTreeMap;
 use std::io::Cursor;
 

@@ -2,8 +2,6 @@
 //! switching one random source (faults) on leaves the others (turbulence) unchanged.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
 use heliwind_shared::capture::read_capture;
 use heliwind_shared::messages::TruthWind;
 use heliwind_shared::vehicle::Vehicle;

@@ -2,9 +2,6 @@
 //! must stay the small spread it is, and a measurement just across the cut must give a small
 //! innovation, not one of almost 2π.
 
-// Tests may unwrap (clippy.toml); these helpers are test code too.
-#![allow(clippy::unwrap_used)]
-
 use std::f64::consts::PI;
 
 use approx::assert_relative_eq;

@@ -2,13 +2,8 @@
 //! backwards, gaps in the INS, the Pitot and the IMU, a GPS velocity jump. Each is flagged in
 //! the status bits and counted, and the estimate recovers.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
-mod common;
-
-use common::flight::{FlightSpec, Msg, feed, fly, max_wind_error_after};
-use common::{constant_wind_config, r50};
+use crate::common::flight::{FlightSpec, Msg, feed, fly, max_wind_error_after};
+use crate::common::{constant_wind_config, r50};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::messages::{WindEstimate, status};
 

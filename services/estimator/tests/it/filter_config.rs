@@ -1,9 +1,6 @@
 //! The filter's configuration file: the shipped defaults, strict loading, errors that name the
 //! key.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
 use std::path::Path;
 
 use heliwind_estimator::config::{DEFAULT_CONFIG_TOML, EstimatorConfig, Gate, Group};

@@ -10,9 +10,6 @@
 //! `HELIWIND_TUNE_MISMATCH_OFF=mass,derivatives,lag,gust`, `HELIWIND_TUNE_IDEAL_SENSORS` switch the truth mismatch or the sensor errors off and
 //! `HELIWIND_TUNE_TRACE=DIR` writes a CSV trace per run.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::stage::Stage;
 use heliwind_notch_filter::config::NotchConfig;

@@ -2,13 +2,8 @@
 //! rate fusion at the step a sample belongs to, status bits, decimation, the estimator-state
 //! message, the counters.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
-mod common;
-
-use common::flight::{FlightSpec, Msg, feed, fly, run};
-use common::{constant_wind_config, r50};
+use crate::common::flight::{FlightSpec, Msg, feed, fly, run};
+use crate::common::{constant_wind_config, r50};
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::model::{N, dcm_inertial_to_body};
 use heliwind_estimator::stage::Stage;

@@ -2,9 +2,6 @@
 //! above the minimum, and, once fusing, until either drops below the minimum less the
 //! hysteresis.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::filter::{ImuSample, InsSample, StepInputs, WindFilter};
 use heliwind_estimator::model::G_MPS2;

@@ -1,7 +1,5 @@
 //! The optional `[realtime]` table of the estimator config.
 
-#![allow(clippy::unwrap_used)]
-
 use heliwind_estimator::config::{DEFAULT_CONFIG_TOML, EstimatorConfig, WakeMode};
 
 fn without_realtime() -> String {

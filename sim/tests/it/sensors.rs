@@ -2,9 +2,7 @@
 //! one-sided Pitot, the INS and the anemometer noise.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
-use common::{run, welch};
+use crate::common::{run, welch};
 use heliwind_shared::vehicle::{CONTROLS, Vehicle};
 use heliwind_sim::truth::{self, ACT, GRAVITY_MPS2, N, POS, TruthModel};
 use heliwind_sim::{KNOT_MPS, Mismatch, Sample, Scenario};

@@ -3,9 +3,6 @@
 //! with partial measurements. The reference filter below is written independently, on
 //! dynamically sized matrices, updating with only the fresh rows.
 
-// Tests may unwrap (clippy.toml); these helpers are test code too.
-#![allow(clippy::unwrap_used)]
-
 use approx::assert_relative_eq;
 use heliwind_estimator::ukf::{
     MeasurementModel, MeasurementSigmas, ProcessModel, SigmaSet, Ukf, UkfConfig,

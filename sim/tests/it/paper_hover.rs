@@ -2,9 +2,7 @@
 //! wind; the pilot loop stays near it; the truth sustained wind is what the scenario says.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-mod common;
-
-use common::run;
+use crate::common::run;
 use heliwind_sim::{KNOT_MPS, Sample, Scenario};
 
 fn wrap_deg(a: f64) -> f64 {

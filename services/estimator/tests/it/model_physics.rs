@@ -1,14 +1,9 @@
 //! Physics of the quasi-nonlinear model: equilibria, the current-mass forms of Eq. 18, sign
 //! conventions, the accelerometer with its lever arm, the Pitot and the INS velocity.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
-mod common;
-
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use common::r50;
+use crate::common::r50;
 use heliwind_estimator::model::{
     Control, G_MPS2, MassForm, Model, ModelError, State, dcm_inertial_to_body, idx, wrap_pi, zidx,
 };

@@ -2,12 +2,7 @@
 //! trim gives back the identified A and B (method.md §1, "Check that must hold"), with the
 //! attitude kinematics and gravity equal to the linearised Eqs. 9 and 12.
 
-// Test helpers may unwrap like the tests they serve (clippy.toml allows it in tests).
-#![allow(clippy::unwrap_used)]
-
-mod common;
-
-use common::{numerical_jacobian, r50};
+use crate::common::{numerical_jacobian, r50};
 use heliwind_estimator::model::{G_MPS2, MassForm, Model, N, NX, State, idx, kinematic_jacobian};
 use heliwind_shared::vehicle::Vehicle;
 use nalgebra::{Matrix3, SMatrix, Vector3};

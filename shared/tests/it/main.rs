@@ -1,0 +1,9 @@
+//! Integration tests of heliwind-shared, one binary.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+/// Every message type: JSON round trip, schema validation, errors naming topic and field.
+mod messages;
+/// The vehicle-file loader: every rejection of the contract, each with a bad file.
+mod vehicle;
