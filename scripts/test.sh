@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's test command: the whole test suite on a fresh machine that has the Rust
-# toolchain and python3. It installs cargo-nextest when absent (once, from crates.io); the
+# toolchain and python3. It installs cargo-nextest when absent (once, with `cargo install`); the
 # tests that use Python readers make their own environment under target/pyenv on first use
 # (tests/requirements.txt, pinned). Extra arguments go to `cargo nextest run`.
 set -euo pipefail

@@ -179,7 +179,14 @@ fn two_max_replays_give_the_same_estimates_bit_for_bit() {
             .collect();
         runs.push(est);
     }
-    assert_eq!(runs[0].len(), runs[1].len());
+    // Two empty logs would be "identical": each run must hold one estimate per IMU sample.
+    let imus = read_capture(&data("paper-closed-30s.mcap"))
+        .unwrap()
+        .messages::<Imu>("/sensors/imu")
+        .len();
+    assert!(imus > 0);
+    assert_eq!(runs[0].len(), imus);
+    assert_eq!(runs[1].len(), imus);
     for (i, (a, b)) in runs[0].iter().zip(&runs[1]).enumerate() {
         assert_eq!(
             serde_json::to_string(a).unwrap(),

@@ -280,6 +280,15 @@ fn the_same_input_gives_the_same_output() {
     let flight = fly(&FlightSpec::hover(r50(), 3.0, [1.0, 2.0, 0.0], 0.2, 44));
     let a = run(&mut stage(), &flight.messages);
     let b = run(&mut stage(), &flight.messages);
+    // Two empty outputs would be "the same": one estimate per IMU sample, and some states.
+    let imus = flight
+        .messages
+        .iter()
+        .filter(|m| matches!(m, Msg::Imu(_)))
+        .count();
+    assert!(imus > 0);
+    assert_eq!(a.estimates.len(), imus);
+    assert!(!a.states.is_empty());
     assert_eq!(a.estimates, b.estimates);
     assert_eq!(a.states, b.states);
 }
