@@ -114,7 +114,8 @@ use heliwind_shared::vehicle::Vehicle;
 pub use control::FlightMode;
 pub use error::SimError;
 pub use scenario::{
-    FlightParams, KNOT_MPS, Rates, STEP_NS, Scenario, ScenarioInfo, SensorParams, scenarios,
+    FlightParams, Installation, KNOT_MPS, Rates, STEP_NS, Scenario, ScenarioInfo, SensorParams,
+    scenarios,
 };
 pub use sensors::{Faults, TopicFaults};
 pub use simulation::{Sample, Simulation, Summary};

@@ -7,6 +7,7 @@ use crate::error::SimError;
 use crate::sensors::{AnemometerParams, Faults, ImuParams, InsParams, PitotParams, TopicFaults};
 use crate::truth::Mismatch;
 use crate::wind::{TurbulenceParams, WindParams};
+use heliwind_shared::vehicle::Vehicle;
 
 /// 1 kt in m/s.
 pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
@@ -26,7 +27,7 @@ pub struct ScenarioInfo {
     pub purpose: &'static str,
 }
 
-static SCENARIOS: [ScenarioInfo; 8] = [
+static SCENARIOS: [ScenarioInfo; 10] = [
     ScenarioInfo {
         name: "paper-closed",
         description: "the paper's flight test on autopilot: hover at 4.5 m, 10 kt from 135°, nose 40° off the wind, 20 % heavier than the model, anemometer 5 m upwind, 6 min",
@@ -66,6 +67,16 @@ static SCENARIOS: [ScenarioInfo; 8] = [
         name: "faults",
         description: "paper-closed plus sensor faults: dropouts, outliers, NaN bursts and timestamp jitter on the IMU, INS, Pitot and controls",
         purpose: "robustness of the pipeline: gating, gap handling, no NaN in the output",
+    },
+    ScenarioInfo {
+        name: "harsh",
+        description: "paper-closed with harsher truth and installation: derivatives off by up to ±25 %, accelerometer biases of 0.05 m/s² (1σ), Pitot noise 0.3 m/s, the IMU 0.25 m from the CG, 20 ms control delays on every channel (the vehicle file as flown carries the lever arm and the delays), 6 min",
+        purpose: "the estimator paths the default vehicle never uses (lever arm, control delays) and larger model and sensor errors",
+    },
+    ScenarioInfo {
+        name: "sweep-harsh",
+        description: "heading-sweep (10 kt, 360° at 1°/s) with the harsh truth, sensors and installation, 6 min",
+        purpose: "direction-dependent errors under the harsher model errors: the calibration of body-fixed parameters",
     },
 ];
 
@@ -109,6 +120,18 @@ pub struct FlightParams {
     pub pilot_stick_std: f64,
     /// Correlation time of the pilot's stick inputs, s.
     pub pilot_stick_tau_s: f64,
+}
+
+/// Where the sensors sit and how the controls reach the rotor, when the flight's vehicle file
+/// says so (it overrides the file's `[imu] offset_m` and `[linear] delay_s`). The estimator of
+/// such a flight is given the same file ([`Scenario::vehicle_as_flown`]): these are installation
+/// facts that are measured, not model errors.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Installation {
+    /// IMU position relative to the CG, body FRD, m (`None`: the file's).
+    pub imu_offset_m: Option<[f64; 3]>,
+    /// Pure control delay per channel `[ped lat lon col]`, s (`None`: the file's).
+    pub control_delay_s: Option<[f64; 4]>,
 }
 
 /// All sensor parameters.
@@ -203,6 +226,8 @@ pub struct Scenario {
     pub faults: Faults,
     /// Topic rates.
     pub rates: Rates,
+    /// IMU lever arm and control delays of the flight's vehicle file.
+    pub installation: Installation,
 }
 
 /// The paper's test: 10 kt at 4.5 m from 135°, 40° sideslip, 20 % heavier, anemometer 5 m upwind.
@@ -253,7 +278,22 @@ fn paper(name: &str, mode: FlightMode) -> Scenario {
             anemometer_hz: 32.0,
             truth_hz: 50.0,
         },
+        installation: Installation::default(),
     }
+}
+
+/// The harsh variant of a scenario: larger derivative errors, accelerometer biases and Pitot
+/// noise, an IMU away from the CG and control delays.
+fn harsh(mut s: Scenario) -> Scenario {
+    s.truth.derivative_spread = 0.25;
+    s.sensors.imu.accel_bias_std_mps2 = 0.05;
+    s.sensors.pitot.noise_mps = 0.3;
+    s.installation = Installation {
+        // Below and behind the CG, a little to the right: a typical avionics-bay position.
+        imu_offset_m: Some([-0.1, 0.05, 0.25]),
+        control_delay_s: Some([0.02; 4]),
+    };
+    s
 }
 
 impl Scenario {
@@ -289,6 +329,13 @@ impl Scenario {
             }
             "heading-sweep" => {
                 let mut s = paper(name, FlightMode::Autopilot);
+                s.flight.sideslip_deg = 0.0;
+                s.flight.heading_rate_degps = 1.0;
+                s
+            }
+            "harsh" => harsh(paper(name, FlightMode::Autopilot)),
+            "sweep-harsh" => {
+                let mut s = harsh(paper(name, FlightMode::Autopilot));
                 s.flight.sideslip_deg = 0.0;
                 s.flight.heading_rate_degps = 1.0;
                 s
@@ -352,6 +399,29 @@ impl Scenario {
         self.sensors.anemometer.distance_m = distance;
         self.faults = Faults::NONE;
         self
+    }
+
+    /// `file` with this flight's installation (IMU lever arm, control delays) applied: the
+    /// vehicle the simulated helicopter was built from.
+    pub fn installed_vehicle(&self, file: &Vehicle) -> Vehicle {
+        let mut v = file.clone();
+        if let Some(offset) = self.installation.imu_offset_m {
+            v.imu_offset_m = offset;
+        }
+        if let Some(delay) = self.installation.control_delay_s {
+            v.delay_s = delay;
+        }
+        v
+    }
+
+    /// The vehicle file an estimator of this flight is given: the installed vehicle with the
+    /// flight's take-off mass as `current_kg` (as the paper's estimator was told its mass).
+    pub fn vehicle_as_flown(&self, file: &Vehicle) -> Vehicle {
+        let mut v = self.installed_vehicle(file);
+        if let Some(ratio) = self.truth.mass_ratio {
+            v.mass.current_kg = ratio * file.mass.base_kg;
+        }
+        v
     }
 
     /// The description of a named scenario, if this is one.
@@ -467,6 +537,22 @@ impl Scenario {
         .chain(s.ins.position_noise_m)
         {
             finite_nonneg("sensors", v)?;
+        }
+        if let Some(offset) = self.installation.imu_offset_m
+            && !offset.iter().all(|v| v.is_finite() && v.abs() <= 5.0)
+        {
+            return Err(bad(
+                "installation.imu_offset_m",
+                format!("must be finite and within 5 m of the CG (got {offset:?})"),
+            ));
+        }
+        if let Some(delay) = self.installation.control_delay_s
+            && !delay.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v))
+        {
+            return Err(bad(
+                "installation.control_delay_s",
+                format!("must be in [0, 1] s (got {delay:?})"),
+            ));
         }
         if s.anemometer.distance_m > 1000.0 {
             return Err(bad(

@@ -330,6 +330,9 @@ impl Simulation {
     ) -> Result<Simulation, SimError> {
         scenario.validate(duration_s)?;
         let s = scenario.clone();
+        // The helicopter as built: the file with the flight's IMU position and control delays.
+        let installed = s.installed_vehicle(vehicle);
+        let vehicle = &installed;
         let invalid = |field: &str, reason: &str| SimError::InvalidScenario {
             scenario: s.name.clone(),
             field: field.to_owned(),

@@ -88,9 +88,28 @@ pub enum Gate {
     Threshold(f64),
 }
 
+/// Which augmented state the filter estimates (`[model] model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StateModel {
+    /// The paper's 16 states `[U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s W_N W_E W_D]`.
+    #[default]
+    Paper,
+    /// The paper's 16 states and the accelerometer biases `[b_ax b_ay b_az]` (body FRD, m/s²),
+    /// 19 states: a body-fixed constant the heading changes separate from the earth-fixed wind
+    /// (docs/estimator-v2.md).
+    AccelBias,
+}
+
 /// The validated filter configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterConfig {
+    /// Which states are estimated.
+    pub state_model: StateModel,
+    /// Initial 1σ of the accelerometer biases (with [`StateModel::AccelBias`]), body FRD, m/s².
+    pub accel_bias_std_mps2: [f64; 3],
+    /// Random-walk density of the accelerometer biases, 1σ growth per √s, body FRD,
+    /// (m/s²)/√s.
+    pub accel_bias_per_sqrt_s: [f64; 3],
     /// How the aerodynamic force accounts for the current mass (Eq. 18).
     pub mass_form: MassForm,
     /// Sigma-point set (Eqs. 30–32: Julier κ = 1 by default).
@@ -110,9 +129,13 @@ pub struct FilterConfig {
     pub max_consecutive_rejections: u32,
     /// No gating for this long after a (re)initialisation, s.
     pub ungated_after_start_s: f64,
-    /// The Pitot is fused only while both the measured and the predicted airspeed are at least
-    /// this, m/s.
+    /// The Pitot is fused only while the predicted airspeed is at least this (with
+    /// hysteresis), m/s.
     pub pitot_min_airspeed_mps: f64,
+    /// A measured airspeed below this is not fused: below it the sensor does not read, m/s.
+    /// Without `[pitot] floor_mps` in the file, the minimum airspeed (the measurement gated
+    /// like the prediction).
+    pub pitot_floor_mps: f64,
     /// Once fusing, the Pitot stops only below `pitot_min_airspeed_mps − hysteresis`, m/s.
     pub pitot_hysteresis_mps: f64,
     /// The estimate is converged while every wind 1σ is below this, m/s.
@@ -215,6 +238,8 @@ struct RawConfig {
     stage: RawStage,
     #[serde(default)]
     realtime: RealtimeConfig,
+    #[serde(default)]
+    calibration: Option<RawCalibration>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -244,6 +269,22 @@ enum RawMassForm {
 #[serde(deny_unknown_fields)]
 struct RawModel {
     mass_form: RawMassForm,
+    #[serde(default)]
+    model: Option<RawStateModel>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawStateModel {
+    Paper,
+    AccelBias,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCalibration {
+    accel_bias_std_mps2: Vec<f64>,
+    accel_bias_per_sqrt_s: Vec<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -324,6 +365,8 @@ struct RawGating {
 struct RawPitot {
     min_airspeed_mps: f64,
     hysteresis_mps: f64,
+    #[serde(default)]
+    floor_mps: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -470,6 +513,34 @@ impl EstimatorConfig {
             RawMassForm::Physical => MassForm::Physical,
             RawMassForm::Paper => MassForm::Paper,
         };
+        let state_model = match raw.model.model {
+            None | Some(RawStateModel::Paper) => StateModel::Paper,
+            Some(RawStateModel::AccelBias) => StateModel::AccelBias,
+        };
+        let (accel_bias_std_mps2, accel_bias_per_sqrt_s) = match (&raw.calibration, state_model) {
+            (Some(c), _) => (
+                numbers::<3>(
+                    file,
+                    "calibration.accel_bias_std_mps2",
+                    &c.accel_bias_std_mps2,
+                    false,
+                )?,
+                numbers::<3>(
+                    file,
+                    "calibration.accel_bias_per_sqrt_s",
+                    &c.accel_bias_per_sqrt_s,
+                    true,
+                )?,
+            ),
+            (None, StateModel::Paper) => ([0.0; 3], [0.0; 3]),
+            (None, StateModel::AccelBias) => {
+                return Err(ConfigError::invalid(
+                    file,
+                    "calibration",
+                    "model = \"accel-bias\" needs the [calibration] table",
+                ));
+            }
+        };
         let kappa = raw.ukf.kappa;
         config::require_finite(file, "ukf.kappa", &[kappa])?;
         let sigma_set = match raw.ukf.sigma_points {
@@ -582,6 +653,10 @@ impl EstimatorConfig {
         )?;
         let pitot_hysteresis_mps =
             scalar(file, "pitot.hysteresis_mps", raw.pitot.hysteresis_mps, true)?;
+        let pitot_floor_mps = match raw.pitot.floor_mps {
+            Some(v) => scalar(file, "pitot.floor_mps", v, true)?,
+            None => pitot_min_airspeed_mps,
+        };
         let converged_wind_std_mps = scalar(
             file,
             "convergence.wind_std_mps",
@@ -609,6 +684,9 @@ impl EstimatorConfig {
             inputs,
             output,
             filter: FilterConfig {
+                state_model,
+                accel_bias_std_mps2,
+                accel_bias_per_sqrt_s,
                 mass_form,
                 sigma_set,
                 measurement_sigmas,
@@ -620,6 +698,7 @@ impl EstimatorConfig {
                 ungated_after_start_s,
                 pitot_min_airspeed_mps,
                 pitot_hysteresis_mps,
+                pitot_floor_mps,
                 converged_wind_std_mps,
             },
             stage,

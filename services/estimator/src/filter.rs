@@ -17,9 +17,10 @@
 //!   measurement (their covariance to P0, decoupled from the rest, so that the wind is not
 //!   dragged along), and the accelerometer or Pitot sample is fused; nothing is gated for
 //!   `ungated_after_start_s` after a (re)start.
-//! - The Pitot is fused only while the measured *and* the predicted airspeed are above the
-//!   minimum, with hysteresis (gating on the measurement alone keeps only the samples noise
-//!   lifted above the threshold and biases the estimate high).
+//! - The Pitot is switched on and off (with hysteresis) on the *predicted* airspeed only
+//!   (method.md §2); the measured value is checked only against a low fixed floor where the
+//!   sensor still reads, and by the χ² gate. Switching on the measurement keeps only the
+//!   samples noise lifted above the threshold and biases the estimate high.
 //! - Symmetrised covariances and a guarded Cholesky (in [`crate::ukf`]); a failure that cannot
 //!   be repaired, or a state outside physical bounds, re-initialises the filter from the latest
 //!   INS sample (the report says so: status bit 16).
@@ -32,13 +33,21 @@
 //! the force of the control acting then); the prediction holds the controls of the start of
 //! the interval. No air-density correction of the derivatives is applied.
 //!
+//! # State models
+//! [`WindFilter`] is generic over the augmented state size: `WindFilter<16, 33>` (the default
+//! type, [`StateModel::Paper`]) is the paper's filter; `WindFilter<19, 39>`
+//! ([`StateModel::AccelBias`]) adds the accelerometer biases `[b_ax b_ay b_az]` (body FRD,
+//! m/s², states 16–18) as random walks: the accelerometer rows predict `a + b`, nothing else
+//! sees them. [`AnyFilter`] holds either, as the configuration says. A re-initialisation (a
+//! gap, or a numerical failure) keeps the wind and the bias states with their covariance.
+//!
 //! Pure algorithm: no messages, no clock, no logging; no heap allocation after construction.
 
 use heliwind_shared::vehicle::Vehicle;
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 use thiserror::Error;
 
-use crate::config::{FilterConfig, GROUPS, Gate, Group};
+use crate::config::{FilterConfig, GROUPS, Gate, Group, StateModel};
 use crate::model::{
     AeroOutputs, Control, MassForm, Model, ModelError, N, NZ, Observation, State,
     dcm_inertial_to_body, idx, wrap_pi, zidx,
@@ -47,8 +56,16 @@ use crate::ukf::{
     MeasurementModel, ProcessModel, Ukf, UkfConfig, UkfError, index_mask, sigma_count,
 };
 
-/// Number of sigma points, 2n + 1.
+/// Number of sigma points of the paper's filter, 2n + 1.
 pub const S: usize = sigma_count(N);
+/// First of the accelerometer-bias states `[b_ax b_ay b_az]` (body FRD, m/s²).
+pub const ACCEL_BIAS: usize = N;
+/// Number of states of the accelerometer-bias model.
+pub const N_ACCEL_BIAS: usize = N + 3;
+/// Number of sigma points of the accelerometer-bias model.
+pub const S_ACCEL_BIAS: usize = sigma_count(N_ACCEL_BIAS);
+/// The largest augmented state any model has.
+pub const MAX_STATES: usize = N_ACCEL_BIAS;
 
 /// Physical bounds of a sane estimate; beyond them the filter has diverged and restarts.
 const MAX_SPEED_MPS: f64 = 150.0;
@@ -56,19 +73,40 @@ const MAX_RATE_RADPS: f64 = 20.0;
 const MAX_TILT_RAD: f64 = 1.5;
 const MAX_FLAP_RAD: f64 = 1.0;
 const MAX_WIND_MPS: f64 = 100.0;
+/// An accelerometer bias beyond this is not a bias but a diverged estimate, m/s².
+const MAX_ACCEL_BIAS_MPS2: f64 = 2.0;
 const MAX_VARIANCE: f64 = 1e8;
 
-impl ProcessModel<N> for Model {
+/// The paper's 16 states of an augmented state (the caller guarantees `K ≥ N`).
+fn head<const K: usize>(x: &SVector<f64, K>) -> State {
+    State::from_fn(|i, _| x[i])
+}
+
+// The model on any augmented state whose first 16 entries are the paper's: the extra states
+// are constant parameters (random walks through Q); accelerometer biases, when present, add to
+// the predicted specific force.
+impl<const K: usize> ProcessModel<K> for Model {
     type Input = Control;
-    fn propagate(&self, x: &State, u: &Control, dt_s: f64) -> State {
-        self.step(x, u, dt_s)
+    fn propagate(&self, x: &SVector<f64, K>, u: &Control, dt_s: f64) -> SVector<f64, K> {
+        let next = self.step(&head(x), u, dt_s);
+        let mut out = *x;
+        for i in 0..N {
+            out[i] = next[i];
+        }
+        out
     }
 }
 
-impl MeasurementModel<N, NZ> for Model {
+impl<const K: usize> MeasurementModel<K, NZ> for Model {
     type Input = Control;
-    fn measure(&self, x: &State, u: &Control) -> Observation {
-        self.observe(x, u)
+    fn measure(&self, x: &SVector<f64, K>, u: &Control) -> Observation {
+        let mut z = self.observe(&head(x), u);
+        if K >= N_ACCEL_BIAS {
+            for k in 0..3 {
+                z[zidx::ACCEL + k] += x[ACCEL_BIAS + k];
+            }
+        }
+        z
     }
 }
 
@@ -81,6 +119,14 @@ pub enum FilterError {
     /// The UKF rejects the configuration.
     #[error("unscented Kalman filter: {0}")]
     Ukf(#[from] UkfError),
+    /// The configuration's state model has another number of states than this filter.
+    #[error("the configuration's model has {wanted} states, this filter {have}")]
+    StateCount {
+        /// States the configuration asks for.
+        wanted: usize,
+        /// States of the filter type.
+        have: usize,
+    },
 }
 
 /// One IMU sample.
@@ -158,14 +204,15 @@ pub struct FilterCounters {
     pub forced: [u64; GROUPS],
 }
 
-/// The wind estimator's unscented Kalman filter.
+/// The wind estimator's unscented Kalman filter on `NA` augmented states with `SA = 2·NA + 1`
+/// sigma points (the default: the paper's 16).
 #[derive(Debug, Clone)]
-pub struct WindFilter {
+pub struct WindFilter<const NA: usize = N, const SA: usize = S> {
     model: Model,
-    ukf: Ukf<N, S, NZ>,
+    ukf: Ukf<NA, SA, NZ>,
     config: FilterConfig,
-    p0: SMatrix<f64, N, N>,
-    q_density: State,
+    p0: SMatrix<f64, NA, NA>,
+    q_density: SVector<f64, NA>,
     initialised: bool,
     since_start_s: f64,
     consecutive: [u32; GROUPS],
@@ -175,26 +222,62 @@ pub struct WindFilter {
     counters: FilterCounters,
 }
 
+impl StateModel {
+    /// Number of augmented states of the model.
+    pub const fn states(self) -> usize {
+        match self {
+            StateModel::Paper => N,
+            StateModel::AccelBias => N_ACCEL_BIAS,
+        }
+    }
+}
+
 impl WindFilter {
-    /// Builds the filter for `vehicle`; it waits for its first INS sample to initialise.
+    /// Builds the paper's 16-state filter for `vehicle` (a configuration with another state
+    /// model is an error: use [`AnyFilter::new`]); it waits for its first INS sample to
+    /// initialise.
     pub fn new(vehicle: &Vehicle, config: &FilterConfig) -> Result<WindFilter, FilterError> {
+        WindFilter::build(vehicle, config)
+    }
+}
+
+impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
+    /// Builds the filter for `vehicle` when `config`'s state model has `NA` states.
+    pub fn build(
+        vehicle: &Vehicle,
+        config: &FilterConfig,
+    ) -> Result<WindFilter<NA, SA>, FilterError> {
+        let wanted = config.state_model.states();
+        if wanted != NA {
+            return Err(FilterError::StateCount { wanted, have: NA });
+        }
         let model = Model::new(vehicle, config.mass_form)?;
-        let ukf_config = UkfConfig::<N, NZ> {
+        let ukf_config = UkfConfig::<NA, NZ> {
             sigma_set: config.sigma_set,
             measurement_sigmas: config.measurement_sigmas,
             state_angles: index_mask([idx::PSI])?,
             measurement_angles: index_mask([zidx::PSI])?,
         };
-        let p0 = SMatrix::from_diagonal(&config.initial_std.component_mul(&config.initial_std));
+        let mut initial_std = SVector::<f64, NA>::zeros();
+        let mut noise = SVector::<f64, NA>::zeros();
+        for i in 0..N {
+            initial_std[i] = config.initial_std[i];
+            noise[i] = config.process_noise_per_sqrt_s[i];
+        }
+        if NA >= N_ACCEL_BIAS {
+            for k in 0..3 {
+                initial_std[ACCEL_BIAS + k] = config.accel_bias_std_mps2[k];
+                noise[ACCEL_BIAS + k] = config.accel_bias_per_sqrt_s[k];
+            }
+        }
+        let p0 = SMatrix::from_diagonal(&initial_std.component_mul(&initial_std));
         let r = SMatrix::from_diagonal(
             &config
                 .measurement_std
                 .component_mul(&config.measurement_std),
         );
-        let q_density = config
-            .process_noise_per_sqrt_s
-            .component_mul(&config.process_noise_per_sqrt_s);
-        let ukf = Ukf::new(&ukf_config, model.trim_state(), p0, SMatrix::zeros(), r)?;
+        let q_density = noise.component_mul(&noise);
+        let ukf = Ukf::new(&ukf_config, Self::trim(&model), p0, SMatrix::zeros(), r)?;
         Ok(WindFilter {
             model,
             ukf,
@@ -209,6 +292,12 @@ impl WindFilter {
             last_ins: None,
             counters: FilterCounters::default(),
         })
+    }
+
+    /// The trim state of the model, extra states at zero.
+    fn trim(model: &Model) -> SVector<f64, NA> {
+        let t = model.trim_state();
+        SVector::from_fn(|i, _| if i < N { t[i] } else { 0.0 })
     }
 
     /// Whether the filter has been initialised (it needs an INS sample).
@@ -237,18 +326,26 @@ impl WindFilter {
     }
 
     /// The state estimate X̂.
-    pub fn x(&self) -> &State {
+    pub fn x(&self) -> &SVector<f64, NA> {
         self.ukf.x()
     }
 
     /// The state covariance P.
-    pub fn p(&self) -> &SMatrix<f64, N, N> {
+    pub fn p(&self) -> &SMatrix<f64, NA, NA> {
         self.ukf.p()
     }
 
     /// One standard deviation of each state.
-    pub fn std(&self) -> State {
+    pub fn std(&self) -> SVector<f64, NA> {
         self.ukf.p().diagonal().map(|v| v.max(0.0).sqrt())
+    }
+
+    /// The estimated accelerometer bias, body FRD, m/s² (`None` without bias states).
+    pub fn accel_bias_mps2(&self) -> Option<Vector3<f64>> {
+        (NA >= N_ACCEL_BIAS).then(|| {
+            let x = self.ukf.x();
+            Vector3::new(x[ACCEL_BIAS], x[ACCEL_BIAS + 1], x[ACCEL_BIAS + 2])
+        })
     }
 
     /// The wind estimate W_N W_E W_D, NED, m/s.
@@ -272,7 +369,7 @@ impl WindFilter {
 
     /// Aerodynamic force and moment, body wind and air-relative velocity of the estimate.
     pub fn outputs(&self, controls: &Control) -> AeroOutputs {
-        self.model.outputs(self.ukf.x(), controls)
+        self.model.outputs(&head(self.ukf.x()), controls)
     }
 
     /// Initialises from an INS and an IMU sample (the paper's step 1) with the wind at zero
@@ -281,13 +378,14 @@ impl WindFilter {
     pub fn initialise(&mut self, imu: &ImuSample, ins: &InsSample) -> bool {
         self.last_imu = Some(*imu);
         self.last_ins = Some(*ins);
-        self.start(imu, ins, None)
+        self.start(imu, ins, None, 0.0)
     }
 
     /// Restarts after a gap of `gap_s` seconds without IMU data: state from `ins` (or the
-    /// latest INS sample before it) and `imu` as at initialisation, but the wind estimate is
-    /// kept, its covariance grown by the process noise over the gap. Returns false if there is
-    /// nothing to restart from (no INS sample yet); then the filter waits for one.
+    /// latest INS sample before it) and `imu` as at initialisation, but the wind estimate and
+    /// the parameter states are kept, their covariance grown by the process noise over the
+    /// gap. Returns false if there is nothing to restart from (no INS sample yet); then the
+    /// filter waits for one.
     pub fn restart(&mut self, imu: &ImuSample, ins: Option<&InsSample>, gap_s: f64) -> bool {
         self.last_imu = Some(*imu);
         if let Some(ins) = ins {
@@ -297,45 +395,47 @@ impl WindFilter {
             self.initialised = false;
             return false;
         };
-        let keep = self.initialised && self.x().iter().all(|v| v.is_finite());
-        let wind = keep.then(|| {
-            let mut cov = self
-                .p()
-                .fixed_view::<3, 3>(idx::WIND, idx::WIND)
-                .into_owned();
-            let gap = if gap_s.is_finite() {
-                gap_s.max(0.0)
-            } else {
-                0.0
-            };
-            for k in 0..3 {
-                cov[(k, k)] += self.q_density[idx::WIND + k] * gap;
-            }
-            (self.wind_ned_mps(), cov)
-        });
-        self.start(imu, &ins, wind)
+        let keep = (self.initialised && self.x().iter().all(|v| v.is_finite()))
+            .then(|| (*self.ukf.x(), *self.ukf.p()));
+        let gap = if gap_s.is_finite() {
+            gap_s.max(0.0)
+        } else {
+            0.0
+        };
+        self.start(imu, &ins, keep.as_ref(), gap)
     }
 
+    /// (Re)starts from an INS and an IMU sample; with `keep`, the wind and parameter states
+    /// (and their covariance block, grown by `gap_s` of process noise) come from that
+    /// previous estimate.
     fn start(
         &mut self,
         imu: &ImuSample,
         ins: &InsSample,
-        wind: Option<(Vector3<f64>, SMatrix<f64, 3, 3>)>,
+        keep: Option<&(SVector<f64, NA>, SMatrix<f64, NA, NA>)>,
+        gap_s: f64,
     ) -> bool {
         let (phi, theta, psi) = (ins.euler_rad.x, ins.euler_rad.y, ins.euler_rad.z);
         let c = dcm_inertial_to_body(phi, theta, psi);
-        let mut x = self.model.trim_state();
-        x.fixed_rows_mut::<3>(idx::U)
-            .copy_from(&(c * ins.vel_ned_mps));
-        x.fixed_rows_mut::<3>(idx::P).copy_from(&imu.gyro_radps);
+        let mut x = Self::trim(&self.model);
+        let v_b = c * ins.vel_ned_mps;
+        for k in 0..3 {
+            x[idx::U + k] = v_b[k];
+            x[idx::P + k] = imu.gyro_radps[k];
+        }
         x[idx::PHI] = phi;
         x[idx::THETA] = theta;
         x[idx::PSI] = wrap_pi(psi);
         let mut p = self.p0;
-        if let Some((w, cov)) = wind {
-            x.fixed_rows_mut::<3>(idx::WIND).copy_from(&w);
-            p.fixed_view_mut::<3, 3>(idx::WIND, idx::WIND)
-                .copy_from(&cov);
+        if let Some((old_x, old_p)) = keep {
+            // The wind (13–15) and the parameter states after it are what the restart keeps.
+            for i in idx::WIND..NA {
+                x[i] = old_x[i];
+                for j in idx::WIND..NA {
+                    p[(i, j)] = old_p[(i, j)];
+                }
+                p[(i, i)] += self.q_density[i] * gap_s;
+            }
         }
         if self.ukf.reset(x, p).is_err() {
             return false;
@@ -359,11 +459,14 @@ impl WindFilter {
         }
         if !self.initialised {
             if let Some(ins) = self.last_ins {
-                report.reinitialised = self.start(&inputs.imu, &ins, None);
+                report.reinitialised = self.start(&inputs.imu, &ins, None, 0.0);
             }
             report.converged = self.converged();
             return report;
         }
+        // The estimate before the step: a numerical failure restarts from its wind and
+        // parameters (it passed the sanity check at the end of the previous step).
+        let before = (*self.ukf.x(), *self.ukf.p());
         let healthy = self.try_step(dt_s, inputs, &mut report).is_ok() && self.sane();
         if !healthy {
             self.counters.failures += 1;
@@ -372,7 +475,8 @@ impl WindFilter {
                 ..StepReport::default()
             };
             if let Some(ins) = self.last_ins {
-                report.reinitialised = self.start(&inputs.imu, &ins, None);
+                let gap = if dt_s.is_finite() { dt_s.max(0.0) } else { 0.0 };
+                report.reinitialised = self.start(&inputs.imu, &ins, Some(&before), gap);
             }
             if !report.reinitialised {
                 self.initialised = false;
@@ -488,9 +592,9 @@ impl WindFilter {
     ) -> Result<(), UkfError> {
         let mut x = *self.ukf.x();
         let mut p = *self.ukf.p();
-        let set = |p: &mut SMatrix<f64, N, N>, first: usize| {
+        let set = |p: &mut SMatrix<f64, NA, NA>, first: usize| {
             for i in first..first + 3 {
-                for j in 0..N {
+                for j in 0..NA {
                     p[(i, j)] = 0.0;
                     p[(j, i)] = 0.0;
                 }
@@ -498,8 +602,9 @@ impl WindFilter {
             }
         };
         if groups[Group::Rates as usize] {
-            x.fixed_rows_mut::<3>(idx::P)
-                .copy_from(&inputs.imu.gyro_radps);
+            for k in 0..3 {
+                x[idx::P + k] = inputs.imu.gyro_radps[k];
+            }
             set(&mut p, idx::P);
         }
         if let Some(ins) = inputs.ins {
@@ -511,15 +616,18 @@ impl WindFilter {
             }
             if groups[Group::Velocity as usize] {
                 let c = dcm_inertial_to_body(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
-                x.fixed_rows_mut::<3>(idx::U)
-                    .copy_from(&(c * ins.vel_ned_mps));
+                let v_b = c * ins.vel_ned_mps;
+                for k in 0..3 {
+                    x[idx::U + k] = v_b[k];
+                }
                 set(&mut p, idx::U);
             }
         }
         self.ukf.reset(x, p)
     }
 
-    /// The Pitot fusion window with hysteresis, on the measured and the predicted airspeed.
+    /// The Pitot fusion window: on and off with hysteresis on the predicted airspeed; a
+    /// measured value below the sensor's floor is not fused (and does not switch the window).
     fn pitot_window(&mut self, measured_mps: f64, predicted_mps: f64) -> bool {
         let on = self.config.pitot_min_airspeed_mps;
         let threshold = if self.pitot_fusing {
@@ -527,8 +635,8 @@ impl WindFilter {
         } else {
             on
         };
-        self.pitot_fusing = measured_mps >= threshold && predicted_mps >= threshold;
-        self.pitot_fusing
+        self.pitot_fusing = predicted_mps >= threshold;
+        self.pitot_fusing && measured_mps >= self.config.pitot_floor_mps
     }
 
     /// Whether the estimate is finite and physically possible.
@@ -550,6 +658,7 @@ impl WindFilter {
             && x[idx::THETA].abs() <= MAX_TILT_RAD
             && x.fixed_rows::<4>(idx::FLAP).amax() <= MAX_FLAP_RAD
             && norm3(idx::WIND) <= MAX_WIND_MPS
+            && (NA < N_ACCEL_BIAS || norm3(ACCEL_BIAS) <= MAX_ACCEL_BIAS_MPS2)
     }
 }
 
@@ -561,4 +670,116 @@ pub fn group_mask(group: Group) -> [bool; NZ] {
         *row = true;
     }
     mask
+}
+
+/// The filter of either state model, as the configuration chooses ([`StateModel`]).
+#[derive(Debug, Clone)]
+pub enum AnyFilter {
+    /// The paper's 16 states.
+    Paper(Box<WindFilter>),
+    /// The paper's 16 states and the accelerometer biases.
+    AccelBias(Box<WindFilter<N_ACCEL_BIAS, S_ACCEL_BIAS>>),
+}
+
+/// Runs the same expression on whichever filter `$any` holds.
+macro_rules! each {
+    ($any:expr, $f:ident => $e:expr) => {
+        match $any {
+            AnyFilter::Paper($f) => $e,
+            AnyFilter::AccelBias($f) => $e,
+        }
+    };
+}
+
+impl AnyFilter {
+    /// Builds the filter of `config`'s state model for `vehicle`.
+    pub fn new(vehicle: &Vehicle, config: &FilterConfig) -> Result<AnyFilter, FilterError> {
+        Ok(match config.state_model {
+            StateModel::Paper => AnyFilter::Paper(Box::new(WindFilter::build(vehicle, config)?)),
+            StateModel::AccelBias => {
+                AnyFilter::AccelBias(Box::new(WindFilter::build(vehicle, config)?))
+            }
+        })
+    }
+
+    /// Number of augmented states.
+    pub fn states(&self) -> usize {
+        each!(self, f => f.x().len())
+    }
+
+    /// Whether the filter has been initialised.
+    pub fn is_initialised(&self) -> bool {
+        each!(self, f => f.is_initialised())
+    }
+
+    /// The model the filter runs on.
+    pub fn model(&self) -> &Model {
+        each!(self, f => f.model())
+    }
+
+    /// The configuration the filter was built with.
+    pub fn config(&self) -> &FilterConfig {
+        each!(self, f => f.config())
+    }
+
+    /// Health counters.
+    pub fn counters(&self) -> &FilterCounters {
+        each!(self, f => f.counters())
+    }
+
+    /// The state estimate, [`AnyFilter::states`] entries.
+    pub fn x(&self) -> &[f64] {
+        each!(self, f => f.x().as_slice())
+    }
+
+    /// One standard deviation of each state; entries past [`AnyFilter::states`] are 0.
+    pub fn std(&self) -> [f64; MAX_STATES] {
+        let mut out = [0.0; MAX_STATES];
+        each!(self, f => {
+            for (o, s) in out.iter_mut().zip(f.std().iter()) {
+                *o = *s;
+            }
+        });
+        out
+    }
+
+    /// The wind estimate W_N W_E W_D, NED, m/s.
+    pub fn wind_ned_mps(&self) -> Vector3<f64> {
+        each!(self, f => f.wind_ned_mps())
+    }
+
+    /// One standard deviation of the wind estimate, NED, m/s.
+    pub fn wind_ned_std_mps(&self) -> Vector3<f64> {
+        each!(self, f => f.wind_ned_std_mps())
+    }
+
+    /// The estimated accelerometer bias, body FRD, m/s² (`None` for the paper's model).
+    pub fn accel_bias_mps2(&self) -> Option<Vector3<f64>> {
+        each!(self, f => f.accel_bias_mps2())
+    }
+
+    /// Whether every wind 1σ is below the configured bound.
+    pub fn converged(&self) -> bool {
+        each!(self, f => f.converged())
+    }
+
+    /// Aerodynamic force and moment, body wind and air-relative velocity of the estimate.
+    pub fn outputs(&self, controls: &Control) -> AeroOutputs {
+        each!(self, f => f.outputs(controls))
+    }
+
+    /// See [`WindFilter::initialise`].
+    pub fn initialise(&mut self, imu: &ImuSample, ins: &InsSample) -> bool {
+        each!(self, f => f.initialise(imu, ins))
+    }
+
+    /// See [`WindFilter::restart`].
+    pub fn restart(&mut self, imu: &ImuSample, ins: Option<&InsSample>, gap_s: f64) -> bool {
+        each!(self, f => f.restart(imu, ins, gap_s))
+    }
+
+    /// See [`WindFilter::step`].
+    pub fn step(&mut self, dt_s: f64, inputs: &StepInputs) -> StepReport {
+        each!(self, f => f.step(dt_s, inputs))
+    }
 }

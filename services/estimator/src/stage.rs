@@ -21,7 +21,7 @@
 //! - The filter initialises at the first IMU sample that has an INS sample at or before it;
 //!   until then nothing is published.
 //! - Outputs per step: a [`WindEstimate`] (every field; wind σ from the covariance; status
-//!   bits per the contract) and an [`EstimatorState`] (n = 16), each decimated as configured.
+//!   bits per the contract) and an [`EstimatorState`] (n = 16, or 19 with the accelerometer-bias states), each decimated as configured.
 //!   `seq` is left 0 for the publisher to number.
 //!
 //! The Pitot density and the vehicle file's density are not used: no density correction of
@@ -37,8 +37,8 @@ use nalgebra::Vector3;
 use thiserror::Error;
 
 use crate::config::{EstimatorConfig, OutputDecimation, StageConfig};
-use crate::filter::{FilterError, ImuSample, InsSample, StepInputs, StepReport, WindFilter};
-use crate::model::{Control, N, NU, idx};
+use crate::filter::{AnyFilter, FilterError, ImuSample, InsSample, MAX_STATES, StepInputs, StepReport};
+use crate::model::{Control, NU, idx};
 
 /// Capacity of the control history, samples (2.5 s at 100 Hz: far more than any delay).
 pub const CONTROL_HISTORY: usize = 256;
@@ -150,7 +150,7 @@ impl ControlHistory {
 /// The estimator stage.
 #[derive(Debug, Clone)]
 pub struct Stage {
-    filter: WindFilter,
+    filter: AnyFilter,
     config: StageConfig,
     output: OutputDecimation,
     controls: ControlHistory,
@@ -172,7 +172,7 @@ pub struct Stage {
 }
 
 // The state message must hold the augmented state.
-const _: () = assert!(N <= ESTIMATOR_STATE_MAX);
+const _: () = assert!(MAX_STATES <= ESTIMATOR_STATE_MAX);
 
 /// Plausibility limits of the inputs: a sample beyond them is as bad as a NaN.
 const MAX_RATE_RADPS: f64 = 50.0;
@@ -195,7 +195,7 @@ fn seconds_to_ns(s: f64) -> i128 {
 impl Stage {
     /// Builds the stage for `vehicle` with `config`.
     pub fn new(vehicle: &Vehicle, config: &EstimatorConfig) -> Result<Stage, StageError> {
-        let filter = WindFilter::new(vehicle, &config.filter)?;
+        let filter = AnyFilter::new(vehicle, &config.filter)?;
         let trim_controls = filter.model().trim_controls();
         Ok(Stage {
             filter,
@@ -220,7 +220,7 @@ impl Stage {
     }
 
     /// The filter.
-    pub fn filter(&self) -> &WindFilter {
+    pub fn filter(&self) -> &AnyFilter {
         &self.filter
     }
 
@@ -448,7 +448,7 @@ impl Stage {
             seq: 0,
             t_ns: imu.t_ns,
             ingest_ns: imu.ingest_ns,
-            n: N as u32,
+            n: self.filter.states() as u32,
             ..EstimatorState::default()
         };
         let std = self.filter.std();
