@@ -547,7 +547,9 @@ impl Scenario {
             ));
         }
         if let Some(delay) = self.installation.control_delay_s
-            && !delay.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v))
+            && !delay
+                .iter()
+                .all(|v| v.is_finite() && (0.0..=1.0).contains(v))
         {
             return Err(bad(
                 "installation.control_delay_s",

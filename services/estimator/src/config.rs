@@ -88,6 +88,10 @@ pub enum Gate {
     Threshold(f64),
 }
 
+/// The Pitot's floor when the file has no `[pitot] floor_mps`: where a typical Pitot still
+/// reads, m/s.
+pub const DEFAULT_PITOT_FLOOR_MPS: f64 = 1.0;
+
 /// Which augmented state the filter estimates (`[model] model`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StateModel {
@@ -133,8 +137,8 @@ pub struct FilterConfig {
     /// hysteresis), m/s.
     pub pitot_min_airspeed_mps: f64,
     /// A measured airspeed below this is not fused: below it the sensor does not read, m/s.
-    /// Without `[pitot] floor_mps` in the file, the minimum airspeed (the measurement gated
-    /// like the prediction).
+    /// Without `[pitot] floor_mps` in the file, [`DEFAULT_PITOT_FLOOR_MPS`] (or the minimum
+    /// airspeed, if that is lower).
     pub pitot_floor_mps: f64,
     /// Once fusing, the Pitot stops only below `pitot_min_airspeed_mps − hysteresis`, m/s.
     pub pitot_hysteresis_mps: f64,
@@ -655,7 +659,7 @@ impl EstimatorConfig {
             scalar(file, "pitot.hysteresis_mps", raw.pitot.hysteresis_mps, true)?;
         let pitot_floor_mps = match raw.pitot.floor_mps {
             Some(v) => scalar(file, "pitot.floor_mps", v, true)?,
-            None => pitot_min_airspeed_mps,
+            None => DEFAULT_PITOT_FLOOR_MPS.min(pitot_min_airspeed_mps),
         };
         let converged_wind_std_mps = scalar(
             file,

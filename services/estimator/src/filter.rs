@@ -626,17 +626,12 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
         self.ukf.reset(x, p)
     }
 
-    /// The Pitot fusion window: on and off with hysteresis on the predicted airspeed; a
-    /// measured value below the sensor's floor is not fused (and does not switch the window).
+    /// The Pitot fusion window of [`pitot_window`] with this filter's configuration.
     fn pitot_window(&mut self, measured_mps: f64, predicted_mps: f64) -> bool {
-        let on = self.config.pitot_min_airspeed_mps;
-        let threshold = if self.pitot_fusing {
-            on - self.config.pitot_hysteresis_mps
-        } else {
-            on
-        };
-        self.pitot_fusing = predicted_mps >= threshold;
-        self.pitot_fusing && measured_mps >= self.config.pitot_floor_mps
+        let (fusing, fuse) =
+            pitot_window(&self.config, self.pitot_fusing, measured_mps, predicted_mps);
+        self.pitot_fusing = fusing;
+        fuse
     }
 
     /// Whether the estimate is finite and physically possible.
@@ -670,6 +665,28 @@ pub fn group_mask(group: Group) -> [bool; NZ] {
         *row = true;
     }
     mask
+}
+
+/// The Pitot fusion window (method.md §2): switched on while the *predicted* airspeed is at
+/// least `pitot_min_airspeed_mps` and, once on, off only below the minimum less
+/// `pitot_hysteresis_mps`; a measured value below `pitot_floor_mps` (where the sensor does not
+/// read) is not fused and does not switch the window. Returns (window on, fuse this sample).
+/// The measured value never switches the window: doing so keeps only the samples noise lifted
+/// above the threshold and biases the estimate high.
+pub fn pitot_window(
+    config: &FilterConfig,
+    fusing: bool,
+    measured_mps: f64,
+    predicted_mps: f64,
+) -> (bool, bool) {
+    let on = config.pitot_min_airspeed_mps;
+    let threshold = if fusing {
+        on - config.pitot_hysteresis_mps
+    } else {
+        on
+    };
+    let fusing = predicted_mps >= threshold;
+    (fusing, fusing && measured_mps >= config.pitot_floor_mps)
 }
 
 /// The filter of either state model, as the configuration chooses ([`StateModel`]).

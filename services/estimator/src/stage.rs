@@ -1,4 +1,4 @@
-//! The estimator stage: input messages → [`WindFilter`] → output messages. No IPC and no
+//! The estimator stage: input messages → [`AnyFilter`] → output messages. No IPC and no
 //! clock: time comes only from the messages' `t_ns`, so a replay is deterministic.
 //!
 //! - One filter step per IMU sample: predict from the previous IMU time to this one, update
@@ -10,7 +10,8 @@
 //!   control is the history linearly interpolated at `t − τᵢ`; it is held, and flagged
 //!   (status bit 32), when the history does not reach back that far, when its newest sample
 //!   is older than `control_stale_s` at `t − τᵢ`, or when no control has arrived (the trim
-//!   controls are used then). The prediction holds the controls at the start of the
+//!   controls are used then); it is interpolated but flagged when the two samples around
+//!   `t − τᵢ` are more than [`CONTROL_GAP_S`] apart (a gap in the control stream). The prediction holds the controls at the start of the
 //!   interval; the measurement prediction uses those at the IMU instant.
 //! - Validation: a NaN or infinity in any field, an implausible magnitude (rates above
 //!   50 rad/s, specific force above 500 m/s², speeds above 200 m/s, |roll|, |yaw| above 2π,
@@ -21,7 +22,8 @@
 //! - The filter initialises at the first IMU sample that has an INS sample at or before it;
 //!   until then nothing is published.
 //! - Outputs per step: a [`WindEstimate`] (every field; wind σ from the covariance; status
-//!   bits per the contract) and an [`EstimatorState`] (n = 16, or 19 with the accelerometer-bias states), each decimated as configured.
+//!   bits per the contract) and an [`EstimatorState`] (n = 16, or 19 with the
+//!   accelerometer-bias states), each decimated as configured.
 //!   `seq` is left 0 for the publisher to number.
 //!
 //! The Pitot density and the vehicle file's density are not used: no density correction of
@@ -37,8 +39,14 @@ use nalgebra::Vector3;
 use thiserror::Error;
 
 use crate::config::{EstimatorConfig, OutputDecimation, StageConfig};
-use crate::filter::{AnyFilter, FilterError, ImuSample, InsSample, MAX_STATES, StepInputs, StepReport};
+use crate::filter::{
+    AnyFilter, FilterError, ImuSample, InsSample, MAX_STATES, StepInputs, StepReport,
+};
 use crate::model::{Control, NU, idx};
+
+/// Two control samples further apart than this are a gap: a control interpolated between them
+/// is flagged stale (status bit 32), s.
+pub const CONTROL_GAP_S: f64 = 0.1;
 
 /// Capacity of the control history, samples (2.5 s at 100 Hz: far more than any delay).
 pub const CONTROL_HISTORY: usize = 256;
@@ -143,7 +151,8 @@ impl ControlHistory {
         } else {
             1.0
         };
-        Some((value(i0) + f * (value(i1) - value(i0)), false))
+        let gap = span > seconds_to_ns(CONTROL_GAP_S);
+        Some((value(i0) + f * (value(i1) - value(i0)), gap))
     }
 }
 
@@ -496,6 +505,21 @@ mod tests {
         // After the newest: held, flagged only once older than the staleness.
         assert_eq!(h.at(0, i128::from(150 * MS), stale), Some((2.0, false)));
         assert_eq!(h.at(0, i128::from(170 * MS), stale), Some((2.0, true)));
+    }
+
+    #[test]
+    fn interpolating_across_a_gap_in_the_controls_is_flagged() {
+        let mut h = ControlHistory::new();
+        h.push(100 * MS, [0.0; NU]);
+        h.push(200 * MS, [1.0; NU]);
+        h.push(301 * MS, [2.0; NU]);
+        let stale = 500 * i128::from(MS);
+        // 100 ms apart: not yet a gap.
+        let (v, s) = h.at(0, i128::from(150 * MS), stale).unwrap();
+        assert!((v - 0.5).abs() < 1e-12 && !s);
+        // 101 ms apart: interpolated, flagged.
+        let (v, s) = h.at(0, i128::from(250 * MS), stale).unwrap();
+        assert!((v - (1.0 + 50.0 / 101.0)).abs() < 1e-12 && s);
     }
 
     #[test]

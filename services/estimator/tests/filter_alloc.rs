@@ -57,10 +57,20 @@ fn allocations_during(f: impl FnOnce()) -> u64 {
 
 #[test]
 fn a_filter_step_allocates_nothing_after_start_up() {
+    steps_allocate_nothing(&EstimatorConfig::builtin().unwrap());
+}
+
+#[test]
+fn a_filter_step_of_the_accel_bias_model_allocates_nothing() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/accel-bias.toml");
+    steps_allocate_nothing(&EstimatorConfig::load(&path).unwrap());
+}
+
+fn steps_allocate_nothing(config: &EstimatorConfig) {
     // A wind from ahead so that every path runs: Pitot fused, INS fused, gates active.
     let messages = fly(&FlightSpec::hover(r50(), 20.0, [-5.0, 1.0, 0.0], 0.0, 31)).messages;
     let (warm, hot) = messages.split_at(messages.len() / 2);
-    let mut stage = Stage::new(&r50(), &EstimatorConfig::builtin().unwrap()).unwrap();
+    let mut stage = Stage::new(&r50(), config).unwrap();
     for m in warm {
         feed(&mut stage, m);
     }

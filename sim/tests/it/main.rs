@@ -13,6 +13,8 @@ mod capture_contract;
 mod determinism;
 /// MIL-F-8785C Dryden turbulence: intensities and spectral shapes.
 mod dryden_spectra;
+/// The installation options (lever arm, control delays) and the harsh scenarios.
+mod installation;
 /// With every mismatch off the truth vehicle is the vehicle file.
 mod model_consistency;
 /// The paper's flight test: the autopilot holds the hover point and the heading.

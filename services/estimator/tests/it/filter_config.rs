@@ -29,6 +29,36 @@ fn the_shipped_file_is_the_builtin_default() {
 }
 
 #[test]
+fn the_alternative_configurations_load_and_build_their_filter() {
+    use heliwind_estimator::config::StateModel;
+    use heliwind_estimator::filter::AnyFilter;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    for (file, model, states) in [
+        ("honest.toml", StateModel::Paper, 16),
+        ("accel-bias.toml", StateModel::AccelBias, 19),
+    ] {
+        let c = EstimatorConfig::load(&dir.join(file)).unwrap();
+        assert_eq!(c.filter.state_model, model, "{file}");
+        let f = AnyFilter::new(&Vehicle::default_r50().unwrap(), &c.filter).unwrap();
+        assert_eq!(f.states(), states, "{file}");
+    }
+    assert_eq!(
+        EstimatorConfig::builtin().unwrap().filter.state_model,
+        StateModel::Paper,
+        "the paper's 16 states are the default"
+    );
+}
+
+#[test]
+fn the_accel_bias_model_needs_its_calibration_table() {
+    let text = with(
+        "mass_form = \"physical\"",
+        "mass_form = \"physical\"\nmodel = \"accel-bias\"",
+    );
+    assert_eq!(key_of(&text), "calibration");
+}
+
+#[test]
 fn the_defaults_are_the_papers_method() {
     let c = EstimatorConfig::builtin().unwrap();
     assert_eq!(c.inputs.imu, "/filtered/imu");

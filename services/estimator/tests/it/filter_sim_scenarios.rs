@@ -44,6 +44,11 @@ struct Accuracy {
     rejections: [u64; 5],
     /// The mean N, E bias turned into body x, y at the mean heading, m/s.
     bias_body_mps: [f64; 2],
+    /// Σ NIS / Σ dof over the flight's updates (a consistent filter: 1).
+    nis_per_dof: f64,
+    /// RMS over the flight of the instantaneous wind error over its stated 1σ, N and E
+    /// (a consistent filter: 1).
+    error_per_sigma: [f64; 2],
 }
 
 /// Trailing means by time of a uniformly sampled (t, n, e) series at the grid instants.
@@ -101,11 +106,9 @@ fn evaluate(
         scenario = scenario.ideal_sensors();
     }
     let base = Vehicle::default_r50().unwrap();
-    // The estimator is told the current mass, as the paper's was.
-    let mut vehicle = base.clone();
-    if let Some(ratio) = scenario.truth.mass_ratio {
-        vehicle.mass.current_kg = ratio * base.mass.base_kg;
-    }
+    // The estimator is told the current mass, as the paper's was, and the installation (IMU
+    // lever arm, control delays) the flight's vehicle file carries.
+    let vehicle = scenario.vehicle_as_flown(&base);
     let mut stage = Stage::new(&vehicle, config).unwrap();
     let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
     let use_notch = config.inputs.imu == "/filtered/imu";
@@ -209,6 +212,29 @@ fn evaluate(
         }
     }
     acc.instantaneous_rms_mps = (sq / n.max(1) as f64).sqrt();
+    let (nis, dof) = estimates
+        .iter()
+        .filter(|e| e.nis_dof > 0 && e.nis.is_finite())
+        .fold((0.0, 0.0), |(s, d), e| {
+            (s + e.nis, d + f64::from(e.nis_dof))
+        });
+    acc.nis_per_dof = nis / dof;
+    // Error over the stated σ at the same instants, after the first 30 s (the start's P_w(0)).
+    let mut norm = [0.0; 2];
+    let mut nn = 0usize;
+    for &(t, tn, te) in truth.iter().filter(|s| s.0 >= 30.0) {
+        let i = estimates.partition_point(|e| (e.t_ns as f64 * 1e-9) < t);
+        if let Some(e) = estimates.get(i)
+            && (e.t_ns as f64 * 1e-9 - t).abs() < 0.003
+            && e.wind_ned_std_mps[0] > 0.0
+            && e.wind_ned_std_mps[1] > 0.0
+        {
+            norm[0] += ((e.wind_ned_mps[0] - tn) / e.wind_ned_std_mps[0]).powi(2);
+            norm[1] += ((e.wind_ned_mps[1] - te) / e.wind_ned_std_mps[1]).powi(2);
+            nn += 1;
+        }
+    }
+    acc.error_per_sigma = norm.map(|v| (v / nn.max(1) as f64).sqrt());
     let (Some(first), Some(last)) = (est.first(), est.last()) else {
         return acc;
     };
@@ -258,13 +284,16 @@ fn config() -> EstimatorConfig {
 
 fn print(a: &Accuracy) {
     eprintln!(
-        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
+        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  NIS/dof {:.2}  err/σ N {:.2} E {:.2}  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
         a.scenario,
         a.seed,
         a.speed_rms_kt,
         a.speed_max_kt,
         a.direction_rms_deg,
         a.direction_max_deg,
+        a.nis_per_dof,
+        a.error_per_sigma[0],
+        a.error_per_sigma[1],
         a.bias_ne_mps[0],
         a.bias_ne_mps[1],
         a.instantaneous_rms_mps,
@@ -293,7 +322,8 @@ fn sustained_wind_accuracy_on_every_scenario() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1);
     let names = std::env::var("HELIWIND_TUNE_SCENARIOS").unwrap_or_else(|_| {
-        "paper-closed,paper-open,model-consistent,calm,strong,gusty,heading-sweep,faults".into()
+        "paper-closed,paper-open,model-consistent,calm,strong,gusty,heading-sweep,faults,harsh,sweep-harsh"
+            .into()
     });
     let mut all = Vec::new();
     for name in names.split(',') {
@@ -308,7 +338,17 @@ fn sustained_wind_accuracy_on_every_scenario() {
         let n = sel.len() as f64;
         let s = (sel.iter().map(|a| a.speed_rms_kt.powi(2)).sum::<f64>() / n).sqrt();
         let d = (sel.iter().map(|a| a.direction_rms_deg.powi(2)).sum::<f64>() / n).sqrt();
-        eprintln!("{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms");
+        let nis = sel.iter().map(|a| a.nis_per_dof).sum::<f64>() / n;
+        let ratio = sel
+            .iter()
+            .map(|a| 0.5 * (a.error_per_sigma[0] + a.error_per_sigma[1]))
+            .sum::<f64>()
+            / n;
+        eprintln!(
+            "{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms, NIS/dof {nis:.2}, error/σ {ratio:.2}"
+        );
+        // The README's table row.
+        println!("| {name} | {s:.2} | {d:.1} | {nis:.2} | {ratio:.2} |");
     }
     assert!(all.iter().all(|a| a.non_finite_outputs == 0));
 }

@@ -8,13 +8,15 @@ mod common;
 
 /// The optional `[realtime]` table of the estimator config.
 mod config_realtime;
+/// The accelerometer-bias model: calibrated in a turn, left in place in a steady hover.
+mod filter_calibration;
 /// The filter's configuration file: shipped defaults, strict loading, errors naming the key.
 mod filter_config;
 /// Bad input never reaches the filter and never makes a NaN; gaps and jumps are bridged.
 mod filter_faults;
 /// Model-consistent hovers: still air is zero wind, a constant wind is found from any side.
 mod filter_hover;
-/// The Pitot fusion window and its hysteresis.
+/// The Pitot fusion window: switched on the predicted airspeed, no censoring bias.
 mod filter_pitot;
 /// The estimator on the simulator's scenarios, whose truth is not the filter's model.
 mod filter_sim_scenarios;

@@ -40,6 +40,8 @@ pub struct Noise {
     pub pitot_mps: f64,
     /// White excitation added to every control command, control units.
     pub control_excitation: f64,
+    /// A constant accelerometer bias, body FRD, m/s².
+    pub accel_bias_mps2: [f64; 3],
 }
 
 impl Default for Noise {
@@ -52,6 +54,7 @@ impl Default for Noise {
             velocity_mps: 0.02,
             pitot_mps: 0.2,
             control_excitation: 0.01,
+            accel_bias_mps2: [0.0; 3],
         }
     }
 }
@@ -246,9 +249,9 @@ pub fn fly(spec: &FlightSpec) -> Flight {
                     z[2] + n_gyro.sample(&mut rng),
                 ],
                 accel_mps2: [
-                    z[3] + n_accel.sample(&mut rng),
-                    z[4] + n_accel.sample(&mut rng),
-                    z[5] + n_accel.sample(&mut rng),
+                    z[3] + spec.noise.accel_bias_mps2[0] + n_accel.sample(&mut rng),
+                    z[4] + spec.noise.accel_bias_mps2[1] + n_accel.sample(&mut rng),
+                    z[5] + spec.noise.accel_bias_mps2[2] + n_accel.sample(&mut rng),
                 ],
                 ..Imu::default()
             }));
