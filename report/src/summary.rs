@@ -513,15 +513,86 @@ impl Summary {
         }
         let f = &self.filter;
         if f.steps > 0 {
-            lines.push(format!(
+            let mut line = format!(
                 "filter: {} steps, NIS/dof {:.2}, {:.0} % converged, {} re-initialisations",
                 f.steps,
                 f.nis_per_dof,
                 100.0 * f.status.converged,
                 f.reinitialisations
-            ));
+            );
+            let ratio = self
+                .instantaneous
+                .as_ref()
+                .map(|i| i.ned_rms_normalised_error);
+            if let Some(r) = ratio {
+                line.push_str(&format!(
+                    "; wind error/σ N {:.2} E {:.2} D {:.2}",
+                    r[0], r[1], r[2]
+                ));
+            }
+            let warnings = consistency_warnings(f.nis_per_dof, ratio);
+            if !warnings.is_empty() {
+                line.push_str(&format!(" — WARNING: {}", warnings.join("; ")));
+            }
+            lines.push(line);
         }
         lines.truncate(4);
         lines
+    }
+}
+
+/// A consistent filter's mean NIS/dof lies in this range (method.md §6).
+pub const NIS_PER_DOF_RANGE: (f64, f64) = (0.5, 2.0);
+/// A consistent filter's stated wind σ matches the actual error within this factor: the RMS of
+/// error/σ lies in [1/F, F].
+pub const ERROR_SIGMA_FACTOR: f64 = 2.0;
+
+/// The consistency problems of a flight: a mean NIS/dof outside [`NIS_PER_DOF_RANGE`], a wind
+/// error/σ (RMS, per NED axis) outside the [`ERROR_SIGMA_FACTOR`] band. Empty when consistent
+/// (a NaN, e.g. no update or no reference, is not judged).
+pub fn consistency_warnings(nis_per_dof: f64, error_per_sigma: Option<[f64; 3]>) -> Vec<String> {
+    let mut out = Vec::new();
+    let (lo, hi) = NIS_PER_DOF_RANGE;
+    if nis_per_dof.is_finite() && !(lo..=hi).contains(&nis_per_dof) {
+        out.push(format!(
+            "NIS/dof {nis_per_dof:.2} outside [{lo}, {hi}]: the stated uncertainty is not honest"
+        ));
+    }
+    if let Some(r) = error_per_sigma {
+        let f = ERROR_SIGMA_FACTOR;
+        let bad: Vec<String> = ["N", "E", "D"]
+            .iter()
+            .zip(r)
+            .filter(|(_, v)| v.is_finite() && !(1.0 / f..=f).contains(v))
+            .map(|(axis, v)| format!("{axis} {v:.2}"))
+            .collect();
+        if !bad.is_empty() {
+            out.push(format!(
+                "wind error/σ {} outside [{}, {f}]: the stated wind σ does not match the error",
+                bad.join(", "),
+                1.0 / f
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod consistency_tests {
+    use super::*;
+
+    #[test]
+    fn a_consistent_filter_gets_no_warning() {
+        assert!(consistency_warnings(1.0, Some([1.0, 0.6, 1.9])).is_empty());
+        assert!(consistency_warnings(f64::NAN, None).is_empty());
+    }
+
+    #[test]
+    fn an_overconfident_or_pessimistic_filter_is_warned_about() {
+        let w = consistency_warnings(0.07, Some([0.4, 1.0, 2.5]));
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[0].contains("NIS/dof 0.07"), "{w:?}");
+        assert!(w[1].contains("N 0.40") && w[1].contains("D 2.50") && !w[1].contains("E "));
+        assert_eq!(consistency_warnings(2.1, None).len(), 1);
     }
 }
