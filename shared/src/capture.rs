@@ -14,7 +14,8 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 
 use crate::messages::{
-    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, Progress, RotorSpeed,
+    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, NotchStatus, Progress,
+    RotorSpeed,
     TruthState, TruthWind, WindEstimate, WindReport,
 };
 use crate::topics;
@@ -138,6 +139,7 @@ any_message!(
     Health,
     RotorSpeed,
     Progress,
+    NotchStatus,
 );
 
 /// Writes a contract MCAP file.

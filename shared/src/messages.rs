@@ -371,7 +371,7 @@ pub struct WindEstimate {
     pub nis: f64,
     /// Number of measurement rows the step's update fused.
     pub nis_dof: u32,
-    /// Status bits: 1 converged, 2 Pitot fused, 4 INS fused, 8 input rejected, 16 (re)initialised, 32 control stale.
+    /// Status bits: 1 converged, 2 Pitot fused, 4 INS fused, 8 input rejected, 16 (re)initialised, 32 control stale, 64 vibration not yet located (extension).
     pub status: u32,
 }
 message!(WindEstimate, "heliwind.WindEstimate", 208);
@@ -390,6 +390,10 @@ pub mod status {
     pub const REINITIALISED: u32 = 16;
     /// The control input was stale (held or missing).
     pub const CONTROL_STALE: u32 = 32;
+    /// Vibration not yet located: the notch filter is still searching for the rotor lines
+    /// (`/filtered/imu/status`), so the IMU may still carry them; the converged bit is off.
+    /// A heliwind extension of the contract.
+    pub const VIBRATION_SEARCHING: u32 = 64;
 }
 
 /// Capacity of [`EstimatorState`]'s arrays.
@@ -552,3 +556,52 @@ pub struct Progress {
     pub processed: u64,
 }
 message!(Progress, "heliwind.Progress", 32);
+
+/// Most vibration lines a [`NotchStatus`] reports.
+pub const NOTCH_STATUS_LINES: usize = 8;
+
+/// Flags of [`NotchStatus::flags`].
+pub mod notch_status {
+    /// Searching: no vibration line located yet, so `/filtered/imu` may still carry the lines
+    /// (the estimator sets [`super::status::VIBRATION_SEARCHING`] meanwhile).
+    pub const SEARCHING: u32 = 1;
+    /// The rotor notches come from the vehicle's `[rotor]` (and `/sensors/rotor`).
+    pub const ROTOR_LINES: u32 = 2;
+    /// The line tracker places notches on the lines it measures.
+    pub const TRACKER_LINES: u32 = 4;
+    /// Cross-check: a measured line lies far from every notch.
+    pub const MISMATCH: u32 = 8;
+    /// The search ended without finding a line above the margin (nothing to notch).
+    pub const NONE_FOUND: u32 = 16;
+}
+
+/// What the notch filter knows about the vibration lines (`/filtered/imu/status`; a heliwind
+/// extension): published when it changes and once per second of vehicle time.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
+#[type_name("heliwind.NotchStatus.v1")]
+#[repr(C)]
+pub struct NotchStatus {
+    /// Sequence counter per topic and publishing process.
+    #[serde(default)]
+    pub seq: u64,
+    /// Instant of the IMU sample from which this status holds, vehicle clock, ns.
+    pub t_ns: u64,
+    /// ingest_ns of that IMU sample, host CLOCK_MONOTONIC, ns.
+    #[serde(default)]
+    pub ingest_ns: u64,
+    /// Flags: 1 searching, 2 rotor lines, 4 tracker lines, 8 cross-check mismatch, 16 none found.
+    pub flags: u32,
+    /// Number of used entries of line_hz.
+    pub lines: u32,
+    /// Vibration lines the tracker measures now, strongest first, Hz; unused 0.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; NOTCH_STATUS_LINES]")]
+    pub line_hz: [f64; NOTCH_STATUS_LINES],
+    /// Centre frequencies of the notches in use, in cascade order, Hz; unused 0.
+    #[serde(with = "nullable")]
+    #[schemars(with = "[Option<f64>; NOTCH_STATUS_LINES]")]
+    pub notch_hz: [f64; NOTCH_STATUS_LINES],
+}
+message!(NotchStatus, "heliwind.NotchStatus", 160);

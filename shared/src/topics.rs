@@ -28,7 +28,8 @@
 use core::marker::PhantomData;
 
 use crate::messages::{
-    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, Progress, RotorSpeed,
+    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, NotchStatus, Progress,
+    RotorSpeed,
     TruthState, TruthWind, WindEstimate, WindReport,
 };
 
@@ -147,6 +148,8 @@ topics! {
     TRUTH_STATE: TruthState = "/truth/state", 50.0 Hz, "sensor-bridge" -> ["logger"], buffer 512;
     /// IMU samples with the rotor vibration removed.
     FILTERED_IMU: Imu = "/filtered/imu", 200.0 Hz, "notch-filter" -> ["estimator", "logger"], buffer 2048;
+    /// What the notch filter knows of the vibration lines: searching or located (extension).
+    FILTERED_IMU_STATUS: NotchStatus = "/filtered/imu/status", 1.0 Hz, "notch-filter" -> ["estimator", "logger"], buffer 64;
     /// The wind estimate, once per filter step.
     ESTIMATE_WIND: WindEstimate = "/estimate/wind", 200.0 Hz, "estimator" -> ["wind-stats", "logger"], buffer 2048;
     /// The estimator's full state.

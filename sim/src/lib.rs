@@ -116,7 +116,7 @@ pub use error::SimError;
 pub use scenario::{
     FlightParams, KNOT_MPS, Rates, STEP_NS, Scenario, ScenarioInfo, SensorParams, scenarios,
 };
-pub use sensors::{Faults, TopicFaults};
+pub use sensors::{Faults, RotorTruth, TopicFaults};
 pub use simulation::{Sample, Simulation, Summary};
 pub use truth::Mismatch;
 pub use wind::{TurbulenceParams, WindParams};

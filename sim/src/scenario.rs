@@ -4,7 +4,9 @@
 use crate::control::FlightMode;
 use crate::dryden::FOOT_M;
 use crate::error::SimError;
-use crate::sensors::{AnemometerParams, Faults, ImuParams, InsParams, PitotParams, TopicFaults};
+use crate::sensors::{
+    AnemometerParams, Faults, ImuParams, InsParams, PitotParams, RotorTruth, TopicFaults,
+};
 use crate::truth::Mismatch;
 use crate::wind::{TurbulenceParams, WindParams};
 
@@ -203,6 +205,8 @@ pub struct Scenario {
     pub faults: Faults,
     /// Topic rates.
     pub rates: Rates,
+    /// The rotor as it really turns (the vibration lines and `/sensors/rotor`).
+    pub rotor: RotorTruth,
 }
 
 /// The paper's test: 10 kt at 4.5 m from 135°, 40° sideslip, 20 % heavier, anemometer 5 m upwind.
@@ -253,6 +257,7 @@ fn paper(name: &str, mode: FlightMode) -> Scenario {
             anemometer_hz: 32.0,
             truth_hz: 50.0,
         },
+        rotor: RotorTruth::FILE,
     }
 }
 
@@ -497,6 +502,28 @@ impl Scenario {
             {
                 return Err(bad(name, "ranges must be [low, high]".into()));
             }
+        }
+        let rt = &self.rotor;
+        if let Some(rotor) = &rt.rotor
+            && !(rotor.main_rpm.is_finite()
+                && rotor.main_rpm > 0.0
+                && rotor.tail_gear_ratio.is_finite()
+                && rotor.tail_gear_ratio > 0.0)
+        {
+            return Err(bad(
+                "rotor.rotor",
+                "main_rpm and tail_gear_ratio must be finite and > 0".into(),
+            ));
+        }
+        if !(rt.drift_fraction.is_finite() && (0.0..0.5).contains(&rt.drift_fraction)) {
+            return Err(bad("rotor.drift_fraction", "must be in [0, 0.5)".into()));
+        }
+        if rt.drift_fraction > 0.0 && !(rt.drift_period_s.is_finite() && rt.drift_period_s > 0.0)
+        {
+            return Err(bad(
+                "rotor.drift_period_s",
+                "must be finite and > 0 with a drift".into(),
+            ));
         }
         let r = &self.rates;
         for (field, hz, vehicle_bound) in [

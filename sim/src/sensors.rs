@@ -266,6 +266,47 @@ impl Noise {
     }
 }
 
+/// How the rotor really turns: what makes the vibration lines and what `/sensors/rotor` reads.
+/// By default the vehicle file's `[rotor]` at a constant speed; a capture whose lines the
+/// pipeline was never told gives another rotor here (the file may have none) and a drift.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorTruth {
+    /// The true rotor; `None`: the vehicle file's `[rotor]` (no vibration without one).
+    pub rotor: Option<heliwind_shared::vehicle::Rotor>,
+    /// Relative amplitude of a sinusoidal drift of the rotor speed (0.05: ±5 %), 0 none.
+    pub drift_fraction: f64,
+    /// Period of that drift, s.
+    pub drift_period_s: f64,
+}
+
+impl RotorTruth {
+    /// The vehicle file's rotor at its constant speed.
+    pub const FILE: RotorTruth = RotorTruth {
+        rotor: None,
+        drift_fraction: 0.0,
+        drift_period_s: 0.0,
+    };
+
+    /// The speed factor at `t_s`: the rotor turns at `main_rpm × factor`.
+    pub fn speed_factor(&self, t_s: f64) -> f64 {
+        if self.drift_fraction == 0.0 {
+            return 1.0;
+        }
+        let w = std::f64::consts::TAU / self.drift_period_s;
+        1.0 + self.drift_fraction * (w * t_s).sin()
+    }
+
+    /// ∫₀ᵗ speed factor dt, s: the time a rotor at constant speed would need for the
+    /// revolutions made by `t_s` (the phase of every line is 2π f · this).
+    pub fn revolution_time_s(&self, t_s: f64) -> f64 {
+        if self.drift_fraction == 0.0 {
+            return t_s;
+        }
+        let w = std::f64::consts::TAU / self.drift_period_s;
+        t_s + self.drift_fraction * (1.0 - (w * t_s).cos()) / w
+    }
+}
+
 /// The IMU: truth rates and specific force to a measurement.
 #[derive(Debug, Clone)]
 pub struct ImuModel {
@@ -274,6 +315,8 @@ pub struct ImuModel {
     accel_bias_mps2: [f64; 3],
     /// Vibration lines, Hz (main 1/rev, 2/rev, tail 1/rev); empty without rotor data.
     lines_hz: Option<[f64; 3]>,
+    /// The rotor's drift (the lines move together).
+    rotor: RotorTruth,
     /// Phase per line (3), sensor (gyro, accel) and axis (3), rad.
     phase_rad: [[[f64; 3]; 2]; 3],
     noise: Noise,
@@ -301,9 +344,16 @@ impl ImuModel {
             gyro_bias_radps,
             accel_bias_mps2,
             lines_hz,
+            rotor: RotorTruth::FILE,
             phase_rad,
             noise: Noise::new(seed, Stream::ImuNoise),
         }
+    }
+
+    /// The same IMU with its lines drifting as `rotor` says (`lines_hz` at speed factor 1).
+    pub fn with_rotor_drift(mut self, rotor: RotorTruth) -> ImuModel {
+        self.rotor = rotor;
+        self
     }
 
     /// The constant biases drawn for this seed: (gyro rad/s, accel m/s²).
@@ -320,8 +370,9 @@ impl ImuModel {
         };
         const GYRO_AXIS: [f64; 3] = [1.0, 1.0, 0.5];
         const ACCEL_AXIS: [f64; 3] = [0.5, 0.5, 1.0];
+        let revolutions_t_s = self.rotor.revolution_time_s(t_s);
         for (l, f) in lines.iter().enumerate() {
-            let arg = std::f64::consts::TAU * f * t_s;
+            let arg = std::f64::consts::TAU * f * revolutions_t_s;
             for axis in 0..3 {
                 gyro[axis] += self.params.vibration_gyro_radps[l]
                     * GYRO_AXIS[axis]

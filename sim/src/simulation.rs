@@ -338,12 +338,14 @@ impl Simulation {
         let period = |hz: f64, field: &str| {
             period_ns(hz).ok_or_else(|| invalid(field, "has no whole-nanosecond period"))
         };
+        // The rotor that really turns: the scenario's, else the file's.
+        let true_rotor = s.rotor.rotor.or(vehicle.rotor);
         let periods = Periods {
             imu: period(s.rates.imu_hz, "rates.imu_hz")?,
             ins: period(s.rates.ins_hz, "rates.ins_hz")?,
             air: period(s.rates.air_hz, "rates.air_hz")?,
             controls: period(s.rates.controls_hz, "rates.controls_hz")?,
-            rotor: if s.rates.rotor_hz > 0.0 && vehicle.rotor.is_some() {
+            rotor: if s.rates.rotor_hz > 0.0 && true_rotor.is_some() {
                 Some(period(s.rates.rotor_hz, "rates.rotor_hz")?)
             } else {
                 None
@@ -420,11 +422,11 @@ impl Simulation {
             trim_controls,
         );
 
-        let lines_hz = vehicle.rotor.map(|r| {
+        let lines_hz = true_rotor.map(|r| {
             let main = r.main_hz();
             [main, 2.0 * main, r.tail_hz()]
         });
-        let imu = ImuModel::new(s.sensors.imu, lines_hz, seed);
+        let imu = ImuModel::new(s.sensors.imu, lines_hz, seed).with_rotor_drift(s.rotor);
         let f = &s.faults;
         let faults = [
             FaultInjector::new(
@@ -470,7 +472,7 @@ impl Simulation {
             seed,
             vehicle_density: vehicle.air_density_kgpm3,
             imu_offset_m: vehicle.imu_offset_m,
-            rotor_rpm: vehicle.rotor.map(|r| r.main_rpm),
+            rotor_rpm: true_rotor.map(|r| r.main_rpm),
             truth,
             wind,
             controller,
@@ -682,7 +684,7 @@ impl Simulation {
                 let noise = self.rotor_noise.draw(self.scenario.sensors.rotor_noise_rpm);
                 self.push(Sample::Rotor(RotorSpeed {
                     t_ns: t_out,
-                    main_rpm: rpm + noise,
+                    main_rpm: rpm * self.scenario.rotor.speed_factor(t1_s) + noise,
                     ..RotorSpeed::default()
                 }));
             }

@@ -1,4 +1,4 @@
-//! The estimator's inbox: puts the samples of its four input topics back into one time order
+//! The estimator's inbox: puts the samples of its input topics back into one time order
 //! before they reach the [`Stage`], so that the filter's result does not depend on how the
 //! samples happened to be batched by the event loop (the determinism contract of a replay).
 //!
@@ -12,7 +12,7 @@
 
 use std::collections::VecDeque;
 
-use heliwind_shared::messages::{Air, Controls, Imu, Ins};
+use heliwind_shared::messages::{Air, Controls, Imu, Ins, NotchStatus};
 
 use crate::stage::{Stage, StageOutput};
 
@@ -26,6 +26,7 @@ pub struct Inbox {
     ins: VecDeque<Ins>,
     air: VecDeque<Air>,
     controls: VecDeque<Controls>,
+    notch: VecDeque<NotchStatus>,
     refused: u64,
 }
 
@@ -51,6 +52,7 @@ impl Inbox {
             ins: VecDeque::with_capacity(INBOX_CAPACITY),
             air: VecDeque::with_capacity(INBOX_CAPACITY),
             controls: VecDeque::with_capacity(INBOX_CAPACITY),
+            notch: VecDeque::with_capacity(INBOX_CAPACITY),
             refused: 0,
         }
     }
@@ -72,6 +74,12 @@ impl Inbox {
         push(&mut self.controls, m, &mut self.refused);
     }
 
+    /// Queues a notch-filter status (`/filtered/imu/status`, published before the filtered
+    /// IMU sample it holds from).
+    pub fn notch_status(&mut self, m: NotchStatus) {
+        push(&mut self.notch, m, &mut self.refused);
+    }
+
     /// Samples refused because a queue was full.
     pub fn refused(&self) -> u64 {
         self.refused
@@ -91,6 +99,7 @@ impl Inbox {
                 self.controls.front().map(|m| (m.t_ns, 0u8)),
                 self.ins.front().map(|m| (m.t_ns, 1)),
                 self.air.front().map(|m| (m.t_ns, 2)),
+                self.notch.front().map(|m| (m.t_ns, 3)),
             ];
             let earliest = candidates
                 .iter()
@@ -110,9 +119,14 @@ impl Inbox {
                             stage.on_ins(&m);
                         }
                     }
-                    _ => {
+                    2 => {
                         if let Some(m) = self.air.pop_front() {
                             stage.on_air(&m);
+                        }
+                    }
+                    _ => {
+                        if let Some(m) = self.notch.pop_front() {
+                            stage.on_notch_status(&m);
                         }
                     }
                 },

@@ -125,6 +125,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let ins = ctx.subscriber(topics::SENSORS_INS, false)?;
     let air = ctx.subscriber(topics::SENSORS_AIR, false)?;
     let controls = ctx.subscriber(topics::FCS_CONTROLS, false)?;
+    let notch_status = ctx.subscriber(topics::FILTERED_IMU_STATUS, false)?;
     let wind = ctx.publisher(topics::ESTIMATE_WIND)?;
     let state = ctx.publisher(topics::ESTIMATE_STATE)?;
     let progress = ctx.publisher(topics::PROGRESS_ESTIMATOR)?;
@@ -150,6 +151,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         while let Some(m) = air.receive()? {
             inbox.air(m);
+        }
+        while let Some(m) = notch_status.receive()? {
+            inbox.notch_status(m);
         }
         let mut failed = None;
         let mut last = None;
@@ -187,7 +191,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         counters.rejected = c.rejected;
         counters.published = wind.published() + state.published();
         counters.dropped =
-            imu.dropped() + ins.dropped() + air.dropped() + controls.dropped() + inbox.refused();
+            imu.dropped()
+                + ins.dropped()
+                + air.dropped()
+                + controls.dropped()
+                + notch_status.dropped()
+                + inbox.refused();
         if wake == Wake::Tick {
             health.tick(&counters)?;
         }

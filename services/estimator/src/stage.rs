@@ -20,6 +20,9 @@
 //!   re-initialises the filter from the latest INS sample keeping the wind (bits 8 and 16).
 //! - The filter initialises at the first IMU sample that has an INS sample at or before it;
 //!   until then nothing is published.
+//! - While the notch filter says it is still searching for the vibration lines
+//!   (`/filtered/imu/status`), every estimate carries status bit 64 and not the converged bit:
+//!   the IMU may still carry the rotor lines.
 //! - Outputs per step: a [`WindEstimate`] (every field; wind σ from the covariance; status
 //!   bits per the contract) and an [`EstimatorState`] (n = 16), each decimated as configured.
 //!   `seq` is left 0 for the publisher to number.
@@ -30,7 +33,8 @@
 //! No heap allocation per message.
 
 use heliwind_shared::messages::{
-    Air, Controls, ESTIMATOR_STATE_MAX, EstimatorState, Imu, Ins, WindEstimate, status,
+    Air, Controls, ESTIMATOR_STATE_MAX, EstimatorState, Imu, Ins, NotchStatus, WindEstimate,
+    notch_status, status,
 };
 use heliwind_shared::vehicle::Vehicle;
 use nalgebra::Vector3;
@@ -166,6 +170,8 @@ pub struct Stage {
     pending_air: Option<(u64, f64)>,
     /// Status bits to report on the next published estimate (rejections between steps).
     pending_status: u32,
+    /// The notch filter is still searching for the vibration lines.
+    vibration_searching: bool,
     counters: StageCounters,
     /// Steps that could publish (the decimation counter).
     produced: u64,
@@ -214,6 +220,7 @@ impl Stage {
             pending_ins: None,
             pending_air: None,
             pending_status: 0,
+            vibration_searching: false,
             counters: StageCounters::default(),
             produced: 0,
         })
@@ -276,6 +283,12 @@ impl Stage {
             return;
         }
         self.pending_air = Some((air.t_ns, air.airspeed_mps));
+    }
+
+    /// A notch-filter status: whether the vibration lines are still being searched for
+    /// (it holds for the IMU samples from its `t_ns` on).
+    pub fn on_notch_status(&mut self, s: &NotchStatus) {
+        self.vibration_searching = s.flags & notch_status::SEARCHING != 0;
     }
 
     /// A control sample: validated and appended to the history.
@@ -391,7 +404,9 @@ impl Stage {
         if stale_obs {
             bits |= status::CONTROL_STALE;
         }
-        if report.converged || self.filter.converged() {
+        if self.vibration_searching {
+            bits |= status::VIBRATION_SEARCHING;
+        } else if report.converged || self.filter.converged() {
             bits |= status::CONVERGED;
         }
         if report.pitot_fused {

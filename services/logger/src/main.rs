@@ -111,6 +111,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         topics::TRUTH_WIND,
         topics::TRUTH_STATE,
         topics::FILTERED_IMU,
+        topics::FILTERED_IMU_STATUS,
         topics::ESTIMATE_STATE,
         topics::WIND_REPORT,
         topics::WIND_REPORT_WINDOWS,

@@ -14,6 +14,8 @@
 //! rate_tolerance = 0.05     # optional (0.05): relative rate deviation absorbed without redesign
 //! rate_window = 16          # optional (16): IMU intervals in the median rate estimate, 3..=64
 //! source = "vehicle"        # optional ("config"): "vehicle" adds the lines of [vehicle]
+//!                           # (the tracker's when the vehicle has no [rotor]); "tracker": the
+//!                           # tracker's lines only (plus [[notch]])
 //!
 //! [[notch]]                 # optional, repeated: a notch at a fixed frequency
 //! centre_hz = 50.0          # centre (Hz), 0 < centre_hz < nominal_rate_hz / 2
@@ -33,6 +35,22 @@
 //! [vehicle.follow]          # optional: derived notches follow the measured rotor speed
 //! range = 0.15              # relative rpm band around the vehicle's main_rpm, 0 < range < 1
 //! max_slew_rpm_per_s = 200.0  # rate limit of the retuning (rpm/s), > 0
+//!
+//! [tracker]                 # optional (every key has a default): the vibration-line tracker
+//! enabled = true            # false: no tracker (source = "vehicle" then needs [rotor])
+//! min_hz = 5.0              # lowest line it looks for (Hz), > 0
+//! max_rate_fraction = 0.45  # highest line, as a fraction of the sample rate, < 0.5
+//! count = 4                 # most notches it places, 1..=8
+//! q = 4.0                   # width of its notches (or bandwidth_hz = ...)
+//! # depth_db = -40.0        # optional, as in [[notch]]
+//! margin_db = 10.0          # a line stands this far above the spectrum's median floor (dB), > 0
+//! fft_size = 256            # samples per spectrum, a power of two in 64..=4096
+//! hop = 16                  # samples between spectra, 7..=fft_size
+//! confirm = 3               # spectra a line must be seen in before it gets a notch, >= 1
+//! release_s = 3.0           # a notch whose line has not been seen for this long is removed (s)
+//! search_s = 10.0           # no line within this time of the first sample: nothing to notch (s)
+//! cross_check_tolerance = 0.05 # a measured line farther than this (relative) from every
+//!                           # notch is a mismatch (warned), 0 < x < 0.5
 //! ```
 //!
 //! Each key is documented on the raw struct field that reads it.
@@ -87,6 +105,9 @@ struct RawConfig {
     lowpass: Option<RawLowpass>,
     /// Notches derived from the vehicle's `[rotor]` table.
     vehicle: Option<RawVehicle>,
+    /// The vibration-line tracker (defaults when absent).
+    #[serde(default)]
+    tracker: RawTracker,
 }
 
 fn default_rate_tolerance() -> f64 {
@@ -103,6 +124,7 @@ enum RawSource {
     #[default]
     Config,
     Vehicle,
+    Tracker,
 }
 
 /// One `[[notch]]` table.
@@ -158,6 +180,70 @@ struct RawFollow {
     /// Largest rate of change of the rpm the notches are tuned to (rpm/s); > 0.
     max_slew_rpm_per_s: f64,
 }
+
+/// The `[tracker]` table; every key has a default (the shipped values).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawTracker {
+    /// Whether the tracker runs at all. Default true.
+    enabled: bool,
+    /// Lowest line frequency looked for (Hz); finite, > 0. Default 5.
+    min_hz: f64,
+    /// Highest line frequency looked for, as a fraction of the sample rate; 0 < x < 0.5.
+    /// Default 0.45.
+    max_rate_fraction: f64,
+    /// Most notches the tracker places; 1..=8. Default 4.
+    count: usize,
+    /// Quality factor of its notches; > 0. Exclusive with `bandwidth_hz`. Default 4.
+    q: Option<f64>,
+    /// -3 dB bandwidth of its notches (Hz); > 0. Exclusive with `q`.
+    bandwidth_hz: Option<f64>,
+    /// Gain at the centre of its notches (dB); finite, < 0. Omitted: infinitely deep.
+    depth_db: Option<f64>,
+    /// How far above the median floor of the spectrum a line must stand (dB); > 0. Default 10.
+    margin_db: f64,
+    /// Samples per spectrum; a power of two in 64..=4096. Default 256.
+    fft_size: usize,
+    /// Samples between two spectra; 7..=fft_size. Default 16.
+    hop: usize,
+    /// Consecutive spectra a line must be seen in before it gets a notch; >= 1. Default 3.
+    confirm: u32,
+    /// Time after which a notch whose line is no longer seen is removed (s); > 0. Default 3.
+    release_s: f64,
+    /// Time from the first sample after which a search that found nothing ends (s); > 0.
+    /// Default 10.
+    search_s: f64,
+    /// Relative distance beyond which a measured line counts as far from a notch;
+    /// 0 < x < 0.5. Default 0.05.
+    cross_check_tolerance: f64,
+}
+
+impl Default for RawTracker {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_hz: 5.0,
+            max_rate_fraction: 0.45,
+            count: 4,
+            q: None,
+            bandwidth_hz: None,
+            depth_db: None,
+            margin_db: 10.0,
+            fft_size: 256,
+            hop: 16,
+            confirm: 3,
+            release_s: 3.0,
+            search_s: 10.0,
+            cross_check_tolerance: 0.05,
+        }
+    }
+}
+
+/// Default quality factor of the tracker's notches (as the shipped rotor notches).
+const DEFAULT_TRACKER_Q: f64 = 4.0;
+
+/// Most notches the tracker may place (the lines a `NotchStatus` reports).
+pub const MAX_TRACKED_LINES: usize = heliwind_shared::messages::NOTCH_STATUS_LINES;
 
 // ------------------------------------------------------------------ validated --
 
@@ -222,6 +308,46 @@ pub struct VehicleSpec {
     pub follow: Option<FollowSpec>,
 }
 
+/// The vibration-line tracker (`[tracker]`), see [`crate::tracker`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerSpec {
+    /// Lowest line frequency looked for (Hz).
+    pub min_hz: f64,
+    /// Highest line frequency looked for, as a fraction of the sample rate.
+    pub max_rate_fraction: f64,
+    /// Most notches placed.
+    pub count: usize,
+    /// Width of its notches.
+    pub width: Width,
+    /// Gain at the centre (dB); `None` = infinitely deep.
+    pub depth_db: Option<f64>,
+    /// Margin of a line above the median floor of the spectrum (dB).
+    pub margin_db: f64,
+    /// Samples per spectrum (a power of two).
+    pub fft_size: usize,
+    /// Samples between two spectra.
+    pub hop: usize,
+    /// Consecutive spectra before a line gets a notch.
+    pub confirm: u32,
+    /// A notch whose line is not seen for this long is removed (s).
+    pub release_s: f64,
+    /// A search that found nothing ends this long after the first sample (s).
+    pub search_s: f64,
+    /// Relative distance beyond which a measured line is far from a notch.
+    pub cross_check_tolerance: f64,
+}
+
+/// Where the notches of the rotor lines come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// Only `[[notch]]` (and `[lowpass]`).
+    Config,
+    /// `[vehicle]`: the lines of the vehicle's `[rotor]`, or the tracker's without one.
+    Vehicle,
+    /// The tracker's lines (plus `[[notch]]`).
+    Tracker,
+}
+
 /// A validated notch-filter configuration.
 ///
 /// The fields are private so that every value has passed validation: build one
@@ -235,6 +361,8 @@ pub struct NotchConfig {
     notches: Vec<NotchSpec>,
     lowpass: Option<LowpassSpec>,
     vehicle: Option<VehicleSpec>,
+    source: Source,
+    tracker: Option<TrackerSpec>,
 }
 
 impl NotchConfig {
@@ -297,6 +425,16 @@ impl NotchConfig {
     /// The vehicle-derived notches, present exactly when `source = "vehicle"`.
     pub fn vehicle(&self) -> Option<&VehicleSpec> {
         self.vehicle.as_ref()
+    }
+
+    /// Where the rotor-line notches come from.
+    pub fn source(&self) -> Source {
+        self.source
+    }
+
+    /// The line tracker, unless `[tracker] enabled = false`.
+    pub fn tracker(&self) -> Option<&TrackerSpec> {
+        self.tracker.as_ref()
     }
 }
 
@@ -483,6 +621,7 @@ fn validate(raw: RawConfig, origin: &str) -> Result<NotchConfig, ConfigError> {
         None => None,
     };
 
+    let tracker = validate_tracker(&raw.tracker, origin, nominal_rate_hz)?;
     let vehicle = match (raw.source, &raw.vehicle) {
         (RawSource::Vehicle, Some(v)) => Some(validate_vehicle(v, origin)?),
         (RawSource::Vehicle, None) => {
@@ -492,22 +631,36 @@ fn validate(raw: RawConfig, origin: &str) -> Result<NotchConfig, ConfigError> {
                 "missing: source = \"vehicle\" needs a [vehicle] table",
             ));
         }
-        (RawSource::Config, Some(_)) => {
+        (RawSource::Config | RawSource::Tracker, Some(_)) => {
             return Err(ConfigError::invalid(
                 origin,
                 "source",
-                "a [vehicle] table is present but source = \"config\": \
+                "a [vehicle] table is present but source is not \"vehicle\": \
                  set source = \"vehicle\" or remove [vehicle]",
             ));
         }
-        (RawSource::Config, None) => None,
+        (RawSource::Config | RawSource::Tracker, None) => None,
     };
+    let source = match raw.source {
+        RawSource::Config => Source::Config,
+        RawSource::Vehicle => Source::Vehicle,
+        RawSource::Tracker => Source::Tracker,
+    };
+    if source == Source::Tracker && tracker.is_none() {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.enabled",
+            "source = \"tracker\" needs the tracker: remove enabled = false",
+        ));
+    }
 
-    if notches.is_empty() && lowpass.is_none() && vehicle.is_none() {
+    if notches.is_empty() && lowpass.is_none() && vehicle.is_none() && source != Source::Tracker
+    {
         return Err(ConfigError::invalid(
             origin,
             "notch",
-            "the config defines no section: give [[notch]], [lowpass] or source = \"vehicle\"",
+            "the config defines no section: give [[notch]], [lowpass], source = \"vehicle\" \
+             or source = \"tracker\"",
         ));
     }
 
@@ -519,7 +672,98 @@ fn validate(raw: RawConfig, origin: &str) -> Result<NotchConfig, ConfigError> {
         notches,
         lowpass,
         vehicle,
+        source,
+        tracker,
     })
+}
+
+fn validate_tracker(
+    t: &RawTracker,
+    origin: &str,
+    nominal_rate_hz: f64,
+) -> Result<Option<TrackerSpec>, ConfigError> {
+    if !t.enabled {
+        return Ok(None);
+    }
+    let min_hz = positive(origin, "tracker.min_hz", t.min_hz)?;
+    let fraction = t.max_rate_fraction;
+    if !(fraction.is_finite() && fraction > 0.0 && fraction < 0.5) {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.max_rate_fraction",
+            format!("must be a finite number with 0 < x < 0.5 (Nyquist), got {fraction}"),
+        ));
+    }
+    if !(1..=MAX_TRACKED_LINES).contains(&t.count) {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.count",
+            format!("must be in 1..={MAX_TRACKED_LINES}, got {}", t.count),
+        ));
+    }
+    if min_hz >= fraction * nominal_rate_hz {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.min_hz",
+            format!(
+                "{min_hz} Hz is not below the top of the band, max_rate_fraction x \
+                 nominal_rate_hz = {} Hz",
+                fraction * nominal_rate_hz
+            ),
+        ));
+    }
+    let width = match (t.q, t.bandwidth_hz) {
+        (None, None) => Width::Q(DEFAULT_TRACKER_Q),
+        (q, bw) => width(origin, "tracker", q, bw)?,
+    };
+    let depth_db = depth(origin, "tracker.depth_db", t.depth_db)?;
+    let margin_db = positive(origin, "tracker.margin_db", t.margin_db)?;
+    if !(t.fft_size.is_power_of_two() && (64..=4096).contains(&t.fft_size)) {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.fft_size",
+            format!("must be a power of two in 64..=4096, got {}", t.fft_size),
+        ));
+    }
+    if !(7..=t.fft_size).contains(&t.hop) {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.hop",
+            format!(
+                "must be in 7..=fft_size ({}) samples (one channel's spectrum per sample), got {}",
+                t.fft_size, t.hop
+            ),
+        ));
+    }
+    if t.confirm == 0 {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.confirm",
+            "must be >= 1 spectrum",
+        ));
+    }
+    let tolerance = t.cross_check_tolerance;
+    if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 0.5) {
+        return Err(ConfigError::invalid(
+            origin,
+            "tracker.cross_check_tolerance",
+            format!("must be a finite number with 0 < x < 0.5, got {tolerance}"),
+        ));
+    }
+    Ok(Some(TrackerSpec {
+        min_hz,
+        max_rate_fraction: fraction,
+        count: t.count,
+        width,
+        depth_db,
+        margin_db,
+        fft_size: t.fft_size,
+        hop: t.hop,
+        confirm: t.confirm,
+        release_s: positive(origin, "tracker.release_s", t.release_s)?,
+        search_s: positive(origin, "tracker.search_s", t.search_s)?,
+        cross_check_tolerance: tolerance,
+    }))
 }
 
 fn validate_vehicle(v: &RawVehicle, origin: &str) -> Result<VehicleSpec, ConfigError> {

@@ -51,7 +51,8 @@
 pub mod config;
 pub mod notch;
 pub mod stage;
+pub mod tracker;
 
 pub use config::{ConfigError, NotchConfig, from_toml_str};
-pub use notch::{CHANNELS, Coefficients, Counters, NotchFilter};
+pub use notch::{CHANNELS, Coefficients, Counters, NotchFilter, VibrationStatus};
 pub use stage::NotchStage;

@@ -9,7 +9,7 @@ use clap::Parser;
 use heliwind_notch_filter::{NotchConfig, NotchStage};
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake};
-use heliwind_shared::messages::{Imu, Progress, RotorSpeed};
+use heliwind_shared::messages::{Imu, NotchStatus, Progress, RotorSpeed, notch_status};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -19,7 +19,8 @@ use heliwind_shared::vehicle::Vehicle;
 struct Args {
     #[command(flatten)]
     service: ServiceArgs,
-    /// Vehicle-model file (its `[rotor]` sets the notches with `source = "vehicle"`).
+    /// Vehicle-model file (its `[rotor]` sets the notches with `source = "vehicle"`; without
+    /// one the tracker finds the lines).
     #[arg(long)]
     vehicle: Option<PathBuf>,
 }
@@ -47,6 +48,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     let raw = ctx.subscriber(topics::SENSORS_IMU, true)?;
     let rotor = ctx.subscriber(topics::SENSORS_ROTOR, true)?;
     let filtered = ctx.publisher(topics::FILTERED_IMU)?;
+    let status = ctx.publisher(topics::FILTERED_IMU_STATUS)?;
+    let mut last_flags = None;
     let progress = ctx.publisher(topics::PROGRESS_NOTCH_FILTER)?;
     let mut health = HealthReporter::new(&ctx)?;
     let listeners: Vec<_> = [raw.listener(), rotor.listener()]
@@ -79,7 +82,16 @@ fn run(args: Args) -> anyhow::Result<()> {
                         stage.on_rotor(&r);
                     }
                 }
-                filtered.publish(stage.process(&imu))?;
+                let out = stage.process(&imu);
+                // The status goes first: the estimator has it when this sample arrives.
+                if let Some(s) = stage.take_status(&imu) {
+                    if last_flags != Some(s.flags) {
+                        log_status(&s);
+                        last_flags = Some(s.flags);
+                    }
+                    status.publish(s)?;
+                }
+                filtered.publish(out)?;
                 counters.latency_from(imu.ingest_ns);
                 last = Some(imu);
             }
@@ -94,7 +106,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
             let c = stage.counters();
             counters.received = raw.received() + rotor.received();
-            counters.published = filtered.published();
+            counters.published = filtered.published() + status.published();
             counters.dropped = raw.dropped() + rotor.dropped();
             counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
             if wake == Wake::Tick {
@@ -107,4 +119,27 @@ fn run(args: Args) -> anyhow::Result<()> {
     health.publish(&counters, ipc::mono_ns())?;
     health.stopping();
     Ok(())
+}
+
+/// One log line per change of the vibration status (never per sample).
+fn log_status(s: &NotchStatus) {
+    let lines = s.line_hz.get(..s.lines as usize).unwrap_or_default();
+    let used = s.notch_hz.iter().take_while(|f| **f > 0.0).count();
+    let notches = s.notch_hz.get(..used).unwrap_or_default();
+    if s.flags & notch_status::SEARCHING != 0 {
+        tracing::info!(
+            "no rotor speed known: searching the IMU spectrum for the vibration lines; \
+             estimates are marked (status bit 64) until one is found"
+        );
+    } else if s.flags & notch_status::NONE_FOUND != 0 {
+        tracing::warn!("no vibration line above the tracker's margin: nothing to notch");
+    } else {
+        tracing::info!("vibration lines {lines:.2?} Hz; notches at {notches:.2?} Hz");
+    }
+    if s.flags & notch_status::MISMATCH != 0 {
+        tracing::warn!(
+            "cross-check: a measured vibration line ({lines:.2?} Hz) is far from every notch \
+             ({notches:.2?} Hz); check the vehicle's [rotor] table or the notch config"
+        );
+    }
 }

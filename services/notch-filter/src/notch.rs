@@ -65,11 +65,26 @@
 //! `[vehicle.follow]` configured retune to a measured main-rotor speed given by
 //! [`NotchFilter::set_rotor_rpm`]; see there.
 //!
+//! **Line tracking** ([`crate::tracker`]): the raw input also feeds a running spectrum.
+//! Where nobody said where the lines are (`source = "vehicle"` with a vehicle without
+//! `[rotor]`, or `source = "tracker"`), the filter has `count` *tracked* sections, bypassed
+//! until the tracker confirms a line; each confirmed line (not already covered by a
+//! `[[notch]]`) gets one, which follows the line as it drifts and is bypassed again when the
+//! line is released. Until the first line is confirmed the filter is *searching*
+//! ([`VibrationStatus`]); a search that finds nothing within `search_s` ends ("none found").
+//! Where the lines are known, the tracker only cross-checks: a confirmed line farther than
+//! `cross_check_tolerance` (relative, at least one FFT bin) from every notch in use is a
+//! *mismatch*. Retuning moves the state's steady-state part as rotor following does.
+//!
 //! After [`NotchFilter::new`] nothing here allocates, fails or panics.
 
+use heliwind_shared::messages::{NOTCH_STATUS_LINES, notch_status};
 use heliwind_shared::vehicle::Rotor;
 
-use crate::config::{ConfigError, FollowSpec, MAX_RATE_WINDOW, NotchConfig, Width};
+use crate::config::{
+    ConfigError, FollowSpec, MAX_RATE_WINDOW, MAX_TRACKED_LINES, NotchConfig, Source, Width,
+};
+use crate::tracker::Tracker;
 
 /// Channels per sample: gyro x y z (rad/s), then accelerometer x y z (m/s²).
 pub const CHANNELS: usize = 6;
@@ -352,6 +367,11 @@ pub enum SectionKind {
         /// The multiple of the tail 1/rev.
         harmonic: u32,
     },
+    /// A notch the line tracker places on a line it measured.
+    Tracked {
+        /// Index among the tracked sections.
+        slot: usize,
+    },
     /// The Butterworth low-pass.
     Lowpass,
 }
@@ -362,6 +382,7 @@ impl std::fmt::Display for SectionKind {
             Self::Notch => write!(f, "notch"),
             Self::MainRotor { harmonic } => write!(f, "main-rotor {harmonic}/rev notch"),
             Self::TailRotor { harmonic } => write!(f, "tail-rotor {harmonic}/rev notch"),
+            Self::Tracked { slot } => write!(f, "tracked-line notch {slot}"),
             Self::Lowpass => write!(f, "low-pass"),
         }
     }
@@ -380,7 +401,8 @@ pub struct SectionInfo {
     pub depth_gain: Option<f64>,
     /// The coefficients in use (identity while bypassed).
     pub coefficients: Coefficients,
-    /// Whether the section is bypassed because the current rate cannot represent it.
+    /// Whether the section is bypassed: the current rate cannot represent it, or it is a
+    /// tracked section without a line.
     pub bypassed: bool,
 }
 
@@ -405,6 +427,8 @@ struct Section {
     design: Design,
     coefficients: Coefficients,
     bypassed: bool,
+    /// False for a tracked section without a line (it passes the signal unchanged).
+    enabled: bool,
     state: [State; CHANNELS],
 }
 
@@ -415,7 +439,16 @@ impl Section {
             design,
             coefficients: Coefficients::IDENTITY,
             bypassed: true,
+            enabled: true,
             state: [State::default(); CHANNELS],
+        }
+    }
+
+    /// A notch section in use (not a low-pass, not bypassed): its centre, Hz.
+    fn notch_centre_hz(&self) -> Option<f64> {
+        match self.design {
+            Design::Notch { centre_hz, .. } if self.enabled && !self.bypassed => Some(centre_hz),
+            _ => None,
         }
     }
 
@@ -450,8 +483,14 @@ impl Section {
         }
     }
 
-    /// Designs at `sample_rate_hz`, bypassing when the rate cannot represent it.
+    /// Designs at `sample_rate_hz`, bypassing when the rate cannot represent it (or the
+    /// section is a tracked one without a line).
     fn redesign(&mut self, sample_rate_hz: f64) {
+        if !self.enabled {
+            self.coefficients = Coefficients::IDENTITY;
+            self.bypassed = true;
+            return;
+        }
         match self.coefficients_at(sample_rate_hz) {
             Ok(c) => {
                 self.coefficients = c;
@@ -506,6 +545,32 @@ pub struct Counters {
     pub rotor_rejected: u64,
     /// Rotor speeds that were outside the configured band and clamped into it.
     pub rotor_clamped: u64,
+    /// Spectra the line tracker analysed.
+    pub spectra: u64,
+}
+
+/// Where the search for the vibration lines stands (only when the tracker places notches).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Search {
+    /// No line confirmed yet.
+    Searching,
+    /// A line was confirmed (it may since have been released).
+    Located,
+    /// `search_s` passed without a line above the margin.
+    NoneFound,
+}
+
+/// What the filter knows of the vibration lines, for `/filtered/imu/status`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VibrationStatus {
+    /// [`notch_status`] flags: searching, rotor lines, tracker lines, mismatch, none found.
+    pub flags: u32,
+    /// Used entries of `line_hz`.
+    pub lines: usize,
+    /// Confirmed lines the tracker measures now, in slot order, Hz; unused 0.
+    pub line_hz: [f64; NOTCH_STATUS_LINES],
+    /// Centres of the notches in use, in cascade order, Hz; unused 0.
+    pub notch_hz: [f64; NOTCH_STATUS_LINES],
 }
 
 /// Median of the last `window` sample intervals.
@@ -592,6 +657,18 @@ pub struct NotchFilter {
     rate_tolerance: f64,
     follower: Option<RotorFollower>,
     counters: Counters,
+    tracker: Option<Tracker>,
+    /// The tracker places notches (nobody said where the lines are).
+    placing: bool,
+    /// Whether rotor-derived sections exist.
+    rotor_lines: bool,
+    /// The tracked section each tracker line slot has, if any.
+    line_section: [Option<usize>; MAX_TRACKED_LINES],
+    search: Search,
+    first_t_ns: Option<u64>,
+    mismatch: bool,
+    /// Counts changes of the status flags or of the set of tracked notches.
+    status_changes: u64,
 }
 
 /// Checks the vehicle's rotor data that the derived notches need.
@@ -648,14 +725,24 @@ impl NotchFilter {
         }
 
         let mut follower = None;
-        if let Some(v) = config.vehicle() {
-            let Some(rotor) = rotor else {
+        let tracker_spec = config.tracker();
+        let vehicle_rotor = match (config.vehicle(), rotor) {
+            (Some(v), Some(rotor)) => Some((v, rotor)),
+            (Some(_), None) if tracker_spec.is_none() => {
                 return Err(ConfigError::invalid(
                     origin,
                     "source",
-                    "source = \"vehicle\" but the vehicle file has no [rotor] table",
+                    "source = \"vehicle\" but the vehicle file has no [rotor] table and the \
+                     tracker is disabled ([tracker] enabled = false): enable it to find the lines",
                 ));
-            };
+            }
+            _ => None,
+        };
+        // Without a rotor table the lines are the tracker's to find.
+        let placing = config.source() == Source::Tracker
+            || (config.source() == Source::Vehicle && vehicle_rotor.is_none());
+        let rotor_lines = vehicle_rotor.is_some();
+        if let Some((v, rotor)) = vehicle_rotor {
             check_rotor(origin, rotor, !v.tail_harmonics.is_empty())?;
             let gain = depth_gain(v.depth_db);
             let main = v.harmonics.iter().map(|&h| {
@@ -714,6 +801,22 @@ impl NotchFilter {
             }
         }
 
+        if let (true, Some(t)) = (placing, tracker_spec) {
+            for slot in 0..t.count {
+                let mut section = Section::new(
+                    SectionKind::Tracked { slot },
+                    Design::Notch {
+                        centre_hz: t.min_hz,
+                        width: t.width,
+                        depth_gain: depth_gain(t.depth_db),
+                        lines_per_rev: None,
+                    },
+                );
+                section.enabled = false;
+                sections.push(section);
+            }
+        }
+
         if let Some(lp) = config.lowpass() {
             sections.push(Section::new(
                 SectionKind::Lowpass,
@@ -724,6 +827,9 @@ impl NotchFilter {
         }
 
         for (i, s) in sections.iter_mut().enumerate() {
+            if !s.enabled {
+                continue;
+            }
             s.coefficients = s
                 .coefficients_at(fs)
                 .map_err(|e| ConfigError::invalid(origin, format!("section {i}"), e.to_string()))?;
@@ -742,6 +848,14 @@ impl NotchFilter {
             rate_tolerance: config.rate_tolerance(),
             follower,
             counters: Counters::default(),
+            tracker: tracker_spec.map(Tracker::new),
+            placing,
+            rotor_lines,
+            line_section: [None; MAX_TRACKED_LINES],
+            search: Search::Searching,
+            first_t_ns: None,
+            mismatch: false,
+            status_changes: 0,
         })
     }
 
@@ -752,6 +866,7 @@ impl NotchFilter {
         self.counters.samples += 1;
         self.track_rate(t_ns);
         self.track_rotor();
+        self.track_lines(t_ns, &x);
 
         let mut values = x;
         let mut active = [false; CHANNELS];
@@ -892,6 +1007,9 @@ impl NotchFilter {
             ch.needs_init = true;
         }
         self.rate.restart();
+        if let Some(t) = &mut self.tracker {
+            t.restart_window();
+        }
         self.counters.rate_changes += 1;
     }
 
@@ -920,22 +1038,202 @@ impl NotchFilter {
             ) {
                 continue;
             }
-            let old = s.coefficients;
             s.set_rotor_rpm(rpm);
-            s.redesign(self.design_rate_hz);
-            let new = s.coefficients;
-            // The state holds the steady state of the slowly varying signal level
-            // for the old coefficients; moving that part to the new coefficients
-            // keeps a retune from kicking the output (gravity on the accelerometer
-            // would otherwise leak through as a small transient on every step).
-            for (st, ch) in s.state.iter_mut().zip(&self.channels) {
-                if !ch.needs_init {
-                    let from = old.steady_state(ch.last_output);
-                    let to = new.steady_state(ch.last_output);
-                    st.s1 += to.s1 - from.s1;
-                    st.s2 += to.s2 - from.s2;
-                }
+            retune(s, &self.channels, self.design_rate_hz);
+        }
+    }
+
+    /// Feeds the tracker; after each spectrum places, moves or removes the tracked notches
+    /// and updates the cross-check and the search.
+    fn track_lines(&mut self, t_ns: u64, x: &[f64; CHANNELS]) {
+        let Some(tracker) = &mut self.tracker else {
+            return;
+        };
+        let first = *self.first_t_ns.get_or_insert(t_ns);
+        let analysed = tracker.push(x, self.design_rate_hz);
+        let before = self.flags();
+        if analysed {
+            self.counters.spectra += 1;
+            if self.placing {
+                self.place_notches();
             }
+            self.mismatch = self.measure_mismatch();
+        }
+        if self.search == Search::Searching
+            && self.placing
+            && let Some(t) = &self.tracker
+            && t_ns.saturating_sub(first) as f64 * 1e-9 >= t.spec().search_s
+        {
+            self.search = Search::NoneFound;
+        }
+        if self.flags() != before {
+            self.status_changes += 1;
+        }
+    }
+
+    /// Gives each confirmed line not covered by a `[[notch]]` a tracked section, retunes the
+    /// ones that have one, and frees the sections of lines that are gone.
+    fn place_notches(&mut self) {
+        let Some(tracker) = &self.tracker else {
+            return;
+        };
+        let spec = *tracker.spec();
+        let (lo_hz, hi_hz) = tracker.band_hz(self.design_rate_hz);
+        let lines = *tracker.lines();
+        let bin_hz = self.design_rate_hz / spec.fft_size as f64;
+        let mut changed = false;
+        for (i, line) in lines.iter().enumerate() {
+            let covered = || {
+                self.sections.iter().any(|s| {
+                    s.kind == SectionKind::Notch
+                        && s.notch_centre_hz().is_some_and(|c| {
+                            (c - line.frequency_hz).abs()
+                                <= (spec.cross_check_tolerance * c).max(bin_hz)
+                        })
+                })
+            };
+            let want = line.used && line.confirmed && !covered();
+            let current = self.line_section.get(i).copied().flatten();
+            let target = match (want, current) {
+                (true, Some(s)) => Some(s),
+                (true, None) => {
+                    let taken = self.line_section;
+                    let free = self
+                        .sections
+                        .iter()
+                        .enumerate()
+                        .find(|(k, s)| {
+                            matches!(s.kind, SectionKind::Tracked { .. })
+                                && !taken.contains(&Some(*k))
+                        })
+                        .map(|(k, _)| k);
+                    if free.is_some() {
+                        changed = true;
+                    }
+                    free
+                }
+                (false, Some(s)) => {
+                    if let Some(section) = self.sections.get_mut(s) {
+                        section.enabled = false;
+                        retune(section, &self.channels, self.design_rate_hz);
+                    }
+                    changed = true;
+                    None
+                }
+                (false, None) => None,
+            };
+            if let Some(slot) = self.line_section.get_mut(i) {
+                *slot = target;
+            }
+            if let Some(section) = target.and_then(|s| self.sections.get_mut(s)) {
+                if let Design::Notch { centre_hz, .. } = &mut section.design {
+                    *centre_hz = line.frequency_hz.clamp(lo_hz, hi_hz);
+                }
+                section.enabled = true;
+                retune(section, &self.channels, self.design_rate_hz);
+            }
+        }
+        if changed {
+            self.status_changes += 1;
+        }
+        let located = lines.iter().any(|l| l.used && l.confirmed);
+        if located {
+            self.search = Search::Located;
+        }
+    }
+
+    /// A confirmed line farther than the tolerance (and one FFT bin) from every notch in use.
+    fn measure_mismatch(&self) -> bool {
+        let Some(tracker) = &self.tracker else {
+            return false;
+        };
+        let spec = tracker.spec();
+        let bin_hz = self.design_rate_hz / spec.fft_size as f64;
+        tracker
+            .lines()
+            .iter()
+            .filter(|l| l.used && l.confirmed)
+            .any(|l| {
+                let tolerance = (spec.cross_check_tolerance * l.frequency_hz).max(bin_hz);
+                !self
+                    .sections
+                    .iter()
+                    .filter_map(Section::notch_centre_hz)
+                    .any(|c| (c - l.frequency_hz).abs() <= tolerance)
+            })
+    }
+
+    fn flags(&self) -> u32 {
+        let mut flags = 0;
+        if self.rotor_lines {
+            flags |= notch_status::ROTOR_LINES;
+        }
+        if self.placing {
+            flags |= notch_status::TRACKER_LINES;
+            match self.search {
+                Search::Searching => flags |= notch_status::SEARCHING,
+                Search::NoneFound => flags |= notch_status::NONE_FOUND,
+                Search::Located => {}
+            }
+        }
+        if self.mismatch {
+            flags |= notch_status::MISMATCH;
+        }
+        flags
+    }
+
+    /// What the filter knows of the vibration lines now.
+    pub fn vibration_status(&self) -> VibrationStatus {
+        let mut status = VibrationStatus {
+            flags: self.flags(),
+            ..VibrationStatus::default()
+        };
+        if let Some(t) = &self.tracker {
+            let confirmed = t.lines().iter().filter(|l| l.used && l.confirmed);
+            for (slot, l) in status.line_hz.iter_mut().zip(confirmed) {
+                *slot = l.frequency_hz;
+                status.lines += 1;
+            }
+        }
+        let centres = self.sections.iter().filter_map(Section::notch_centre_hz);
+        for (slot, c) in status.notch_hz.iter_mut().zip(centres) {
+            *slot = c;
+        }
+        status
+    }
+
+    /// Whether the filter is still searching for the vibration lines (the tracker places the
+    /// notches and has not confirmed a line yet).
+    pub fn searching(&self) -> bool {
+        self.placing && self.search == Search::Searching
+    }
+
+    /// Counts changes of [`NotchFilter::vibration_status`]'s flags and of the set of tracked
+    /// notches (not their retuning): a publisher sends the status when this moves.
+    pub fn status_changes(&self) -> u64 {
+        self.status_changes
+    }
+
+    /// The line tracker, if enabled.
+    pub fn tracker(&self) -> Option<&Tracker> {
+        self.tracker.as_ref()
+    }
+}
+
+/// Redesigns a section whose design (or `enabled`) changed. The state holds the steady state
+/// of the slowly varying signal level for the old coefficients; moving that part to the new
+/// coefficients keeps a retune from kicking the output (gravity on the accelerometer would
+/// otherwise leak through as a small transient on every step).
+fn retune(s: &mut Section, channels: &[Channel; CHANNELS], sample_rate_hz: f64) {
+    let old = s.coefficients;
+    s.redesign(sample_rate_hz);
+    let new = s.coefficients;
+    for (st, ch) in s.state.iter_mut().zip(channels) {
+        if !ch.needs_init {
+            let from = old.steady_state(ch.last_output);
+            let to = new.steady_state(ch.last_output);
+            st.s1 += to.s1 - from.s1;
+            st.s2 += to.s2 - from.s2;
         }
     }
 }

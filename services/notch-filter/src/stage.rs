@@ -1,9 +1,11 @@
 //! The notch-filter stage: `/sensors/imu` in, `/filtered/imu` out, one sample
 //! for one sample, plus the rotor speed of `/sensors/rotor` when it is
-//! published. Message → [`NotchFilter`] → message; no IPC, no clock (time is
-//! the samples' `t_ns`), no logging per sample.
+//! published, and what the filter knows of the vibration lines
+//! (`/filtered/imu/status`: when it changes and once per second of vehicle
+//! time). Message → [`NotchFilter`] → message; no IPC, no clock (time is the
+//! samples' `t_ns`), no logging per sample.
 
-use heliwind_shared::messages::{Imu, RotorSpeed};
+use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed};
 use heliwind_shared::vehicle::Vehicle;
 
 use crate::config::{ConfigError, NotchConfig};
@@ -13,18 +15,26 @@ use crate::notch::{CHANNELS, Counters, NotchFilter};
 #[derive(Debug, Clone)]
 pub struct NotchStage {
     filter: NotchFilter,
+    /// (t_ns, status_changes) of the last status handed out.
+    last_status: Option<(u64, u64)>,
 }
+
+/// Vehicle time between two repeats of an unchanged status, ns (so that a subscriber that
+/// starts late, or a restarted estimator, learns it within a second).
+pub const STATUS_PERIOD_NS: u64 = 1_000_000_000;
 
 impl NotchStage {
     /// Builds the stage; the vehicle's `[rotor]` table is used when the config
-    /// has `source = "vehicle"`.
+    /// has `source = "vehicle"` (without one the tracker finds the lines).
     ///
     /// # Errors
     /// As [`NotchFilter::new`]: `source = "vehicle"` with a vehicle that has no
-    /// usable `[rotor]`, or a derived line at or above Nyquist.
+    /// `[rotor]` and the tracker disabled, an unusable `[rotor]`, or a derived
+    /// line at or above Nyquist.
     pub fn new(config: &NotchConfig, vehicle: &Vehicle) -> Result<Self, ConfigError> {
         Ok(Self {
             filter: NotchFilter::new(config, vehicle.rotor.as_ref())?,
+            last_status: None,
         })
     }
 
@@ -42,6 +52,32 @@ impl NotchStage {
             gyro_radps: [g0, g1, g2],
             accel_mps2: [a0, a1, a2],
         }
+    }
+
+    /// The status to publish *before* the filtered sample of `imu` (so that a subscriber has
+    /// it when that sample arrives): after the first sample, on every change of the flags or
+    /// of the set of notches, and every [`STATUS_PERIOD_NS`] of vehicle time; else `None`.
+    /// Call it after [`NotchStage::process`] of the same sample.
+    pub fn take_status(&mut self, imu: &Imu) -> Option<NotchStatus> {
+        let changes = self.filter.status_changes();
+        let due = match self.last_status {
+            None => true,
+            Some((t, c)) => c != changes || imu.t_ns.saturating_sub(t) >= STATUS_PERIOD_NS,
+        };
+        if !due {
+            return None;
+        }
+        self.last_status = Some((imu.t_ns, changes));
+        let v = self.filter.vibration_status();
+        Some(NotchStatus {
+            seq: 0,
+            t_ns: imu.t_ns,
+            ingest_ns: imu.ingest_ns,
+            flags: v.flags,
+            lines: v.lines as u32,
+            line_hz: v.line_hz,
+            notch_hz: v.notch_hz,
+        })
     }
 
     /// Takes a measured rotor speed (`/sensors/rotor`): see
