@@ -15,8 +15,7 @@ use std::path::Path;
 
 use crate::messages::{
     Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, NotchStatus, Progress,
-    RotorSpeed,
-    TruthState, TruthWind, WindEstimate, WindReport,
+    RotorSpeed, TruthState, TruthWind, WindEstimate, WindReport,
 };
 use crate::topics;
 

@@ -580,6 +580,8 @@ pub struct HealthCounters {
     pub last_latency_ns: u64,
     /// Largest latency, ns.
     pub max_latency_ns: u64,
+    /// Condition bits ([`crate::messages::health_status`]).
+    pub status: u32,
 }
 
 impl HealthCounters {
@@ -669,6 +671,7 @@ impl HealthReporter {
             restarts: self.restarts,
             last_latency_ns: counters.last_latency_ns,
             max_latency_ns: counters.max_latency_ns,
+            status: counters.status,
         })?;
         Ok(())
     }

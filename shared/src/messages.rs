@@ -511,8 +511,23 @@ pub struct Health {
     pub last_latency_ns: u64,
     /// Largest latency since start, ns.
     pub max_latency_ns: u64,
+    /// Condition bits of the service ([`health_status`]; 0 = nothing to report). A heliwind
+    /// extension of the contract: absent in older logs (read as 0).
+    #[serde(default)]
+    pub status: u32,
 }
-message!(Health, "heliwind.Health", 80);
+message!(Health, "heliwind.Health", 88);
+
+/// Bits of [`Health::status`].
+pub mod health_status {
+    /// notch-filter: no vibration line located yet (no `[rotor]`, no `/sensors/rotor`; the
+    /// tracker is still searching), so `/filtered/imu` may still carry the lines.
+    pub const VIBRATION_SEARCHING: u32 = 1;
+    /// notch-filter: the search ended without a line above the tracker's margin.
+    pub const VIBRATION_NONE_FOUND: u32 = 2;
+    /// notch-filter: cross-check failed, a measured vibration line is far from every notch.
+    pub const VIBRATION_MISMATCH: u32 = 4;
+}
 
 /// Measured main-rotor speed (`/sensors/rotor`; a heliwind extension of the contract).
 #[derive(

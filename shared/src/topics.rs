@@ -29,8 +29,7 @@ use core::marker::PhantomData;
 
 use crate::messages::{
     Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, NotchStatus, Progress,
-    RotorSpeed,
-    TruthState, TruthWind, WindEstimate, WindReport,
+    RotorSpeed, TruthState, TruthWind, WindEstimate, WindReport,
 };
 
 /// The services of the pipeline, by their short name (`heliwind-<name>` is the binary).

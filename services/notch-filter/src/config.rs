@@ -654,8 +654,7 @@ fn validate(raw: RawConfig, origin: &str) -> Result<NotchConfig, ConfigError> {
         ));
     }
 
-    if notches.is_empty() && lowpass.is_none() && vehicle.is_none() && source != Source::Tracker
-    {
+    if notches.is_empty() && lowpass.is_none() && vehicle.is_none() && source != Source::Tracker {
         return Err(ConfigError::invalid(
             origin,
             "notch",

@@ -109,6 +109,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             counters.published = filtered.published() + status.published();
             counters.dropped = raw.dropped() + rotor.dropped();
             counters.rejected = c.nan_resets + c.timestamp_faults + c.rotor_rejected;
+            counters.status = stage.health_status();
             if wake == Wake::Tick {
                 health.tick(&counters)?;
             }

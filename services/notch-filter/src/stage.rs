@@ -5,7 +5,7 @@
 //! time). Message → [`NotchFilter`] → message; no IPC, no clock (time is the
 //! samples' `t_ns`), no logging per sample.
 
-use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed};
+use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed, health_status, notch_status};
 use heliwind_shared::vehicle::Vehicle;
 
 use crate::config::{ConfigError, NotchConfig};
@@ -78,6 +78,23 @@ impl NotchStage {
             line_hz: v.line_hz,
             notch_hz: v.notch_hz,
         })
+    }
+
+    /// The service's health condition bits ([`health_status`]): still searching for the
+    /// vibration lines, none found, or a cross-check mismatch.
+    pub fn health_status(&self) -> u32 {
+        let flags = self.filter.vibration_status().flags;
+        let mut bits = 0;
+        if flags & notch_status::SEARCHING != 0 {
+            bits |= health_status::VIBRATION_SEARCHING;
+        }
+        if flags & notch_status::NONE_FOUND != 0 {
+            bits |= health_status::VIBRATION_NONE_FOUND;
+        }
+        if flags & notch_status::MISMATCH != 0 {
+            bits |= health_status::VIBRATION_MISMATCH;
+        }
+        bits
     }
 
     /// Takes a measured rotor speed (`/sensors/rotor`): see

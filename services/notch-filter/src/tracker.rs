@@ -399,8 +399,7 @@ impl Tracker {
                     }
                 }
                 None => {
-                    if let Some((i, l)) = self.lines.iter_mut().enumerate().find(|(_, l)| !l.used)
-                    {
+                    if let Some((i, l)) = self.lines.iter_mut().enumerate().find(|(_, l)| !l.used) {
                         *l = Line {
                             used: true,
                             confirmed: self.spec.confirm <= 1,

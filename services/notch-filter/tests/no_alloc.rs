@@ -100,3 +100,43 @@ fn per_sample_step_does_not_allocate() {
     assert!(filter.counters().rotor_clamped > 0);
     assert_eq!(during, 0, "{during} allocations in 20 000 samples");
 }
+
+#[test]
+fn tracker_placing_and_moving_notches_does_not_allocate() {
+    // No [rotor]: the tracker finds a line that moves, places a notch on it, moves it, and
+    // releases it when the line stops; the stage builds its status messages.
+    let config = NotchConfig::shipped_default().unwrap();
+    let mut vehicle = Vehicle::default_r50().unwrap();
+    vehicle.rotor = None;
+    let mut stage = NotchStage::new(&config, &vehicle).unwrap();
+    let mut sink = 0.0;
+    let mut statuses = 0;
+    let before = allocations();
+    let mut phase = 0.0f64;
+    for n in 0..12_000u64 {
+        let t = n * 5_000_000;
+        let f = 11.3 * (1.0 + 0.05 * (n as f64 / 2000.0).sin());
+        phase += std::f64::consts::TAU * f / 200.0;
+        let line = if n < 8_000 { 0.3 * phase.cos() } else { 0.0 };
+        let noise = ((n * 7919) % 101) as f64 * 1e-4;
+        let x = [line + noise, line, -line, noise, line, -9.81 + line];
+        let imu = Imu {
+            seq: n,
+            t_ns: t,
+            ingest_ns: 0,
+            gyro_radps: [x[0], x[1], x[2]],
+            accel_mps2: [x[3], x[4], x[5]],
+        };
+        let out = stage.process(&imu);
+        if let Some(s) = stage.take_status(&imu) {
+            statuses += 1;
+            sink += s.line_hz[0];
+        }
+        sink += out.accel_mps2[2] + f64::from(stage.health_status());
+    }
+    let during = allocations() - before;
+    assert!(sink.is_finite());
+    assert!(statuses > 10);
+    assert!(stage.filter().counters().spectra > 100);
+    assert_eq!(during, 0, "{during} allocations in 12 000 samples");
+}

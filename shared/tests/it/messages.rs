@@ -69,9 +69,12 @@ proptest! {
             speed_mps: 1.0, speed_kt: 2.0, direction_from_deg: 90.0, turbulence_std_body_mps: arr(&x),
             turbulence_std_wind_mps: arr(&x), intensity: k % 4, flags: k });
         check(Health { seq, t_ns: t, ingest_ns: ingest, received: seq, published: seq, dropped: k as u64,
-            rejected: k as u64, restarts: 1, last_latency_ns: ingest, max_latency_ns: ingest });
+            rejected: k as u64, restarts: 1, last_latency_ns: ingest, max_latency_ns: ingest, status: k });
         check(RotorSpeed { seq, t_ns: t, ingest_ns: ingest, main_rpm: 850.0 });
         check(Progress { seq, t_ns: t, ingest_ns: ingest, processed: seq });
+        let mut hz = [0.0; NOTCH_STATUS_LINES];
+        hz[0] = x[0].abs();
+        check(NotchStatus { seq, t_ns: t, ingest_ns: ingest, flags: k, lines: 1, line_hz: hz, notch_hz: hz });
     }
 }
 

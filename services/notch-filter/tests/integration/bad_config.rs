@@ -160,8 +160,12 @@ fn rejected_at_build(text: &str, rotor: Option<&Rotor>, key: &str) {
 fn vehicle_lines_that_do_not_fit_are_rejected_when_building() {
     let rotor = Vehicle::default_r50().unwrap().rotor.unwrap();
     let v = format!("{BASE}source = \"vehicle\"\n[vehicle]\nq = 4.0\nharmonics = [1]\n");
-    // No [rotor] in the vehicle file.
-    rejected_at_build(&v, None, "source");
+    // No [rotor] in the vehicle file and the tracker off: nothing could place the notches.
+    rejected_at_build(&format!("{v}[tracker]\nenabled = false\n"), None, "source");
+    // With the tracker (the default) the same config builds: it finds the lines itself.
+    let config = NotchConfig::from_toml_str(&v, "ok.toml").unwrap();
+    let filter = NotchFilter::new(&config, None).unwrap();
+    assert!(filter.searching());
     // The tail 2/rev of the R-50 is at 155.8 Hz, above Nyquist at 200 Hz.
     rejected_at_build(
         &format!("{v}tail_harmonics = [2]\n"),
@@ -181,5 +185,37 @@ fn vehicle_lines_that_do_not_fit_are_rejected_when_building() {
         ),
         Some(&rotor),
         "vehicle.follow.range",
+    );
+}
+
+#[test]
+fn invalid_tracker_keys_are_rejected_naming_the_key() {
+    let v = format!("{BASE}source = \"vehicle\"\n[vehicle]\nq = 4.0\nharmonics = [1]\n[tracker]\n");
+    for (line, key) in [
+        ("min_hz = 0.0", "tracker.min_hz"),
+        ("min_hz = 95.0", "tracker.min_hz"),
+        ("max_rate_fraction = 0.5", "tracker.max_rate_fraction"),
+        ("count = 0", "tracker.count"),
+        ("count = 9", "tracker.count"),
+        ("q = -1.0", "tracker.q"),
+        ("margin_db = 0.0", "tracker.margin_db"),
+        ("fft_size = 100", "tracker.fft_size"),
+        ("fft_size = 32", "tracker.fft_size"),
+        ("hop = 3", "tracker.hop"),
+        ("confirm = 0", "tracker.confirm"),
+        ("release_s = 0.0", "tracker.release_s"),
+        ("search_s = -1.0", "tracker.search_s"),
+        (
+            "cross_check_tolerance = 0.5",
+            "tracker.cross_check_tolerance",
+        ),
+        ("depth_db = 3.0", "tracker.depth_db"),
+    ] {
+        rejected(&format!("{v}{line}\n"), key);
+    }
+    rejected(&format!("{v}bogus = 1\n"), "tracker.bogus");
+    rejected(
+        &format!("{BASE}source = \"tracker\"\n[tracker]\nenabled = false\n"),
+        "tracker.enabled",
     );
 }

@@ -14,3 +14,4 @@ mod rotor_following; // set_rotor_rpm retunes: bounded, rate-limited
 mod scipy_reference; // coefficients and outputs equal scipy's iirnotch/butter + lfilter
 mod shipped_config; // 40 dB at the rotor lines, < 0.1 dB in the estimator band, phase lag at 2 Hz
 mod stage; // Imu message in, filtered Imu out, sample for sample
+mod tracker; // no [rotor]: lines it was never told found and cut 30 dB in 5 s, drift, cross-check
