@@ -430,6 +430,7 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             h.max_latency_ns as f64 * 1e-6
         );
     }
+    print_vibration(log);
     let l = &outcome.estimator_latency;
     if l.is_object() {
         println!(
@@ -614,4 +615,56 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// One line on where the notch filter's lines came from (`/filtered/imu/status`).
+fn print_vibration(log: &Capture) {
+    use heliwind_shared::messages::{NotchStatus, notch_status};
+    let statuses: Vec<NotchStatus> = log.messages(topics::FILTERED_IMU_STATUS.name());
+    let (Some(first), Some(last)) = (statuses.first(), statuses.last()) else {
+        return;
+    };
+    let hz = |v: &[f64]| {
+        v.iter()
+            .filter(|f| **f > 0.0)
+            .map(|f| format!("{f:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let lines = hz(last.line_hz.get(..last.lines as usize).unwrap_or_default());
+    let notches = hz(&last.notch_hz);
+    if last.flags & notch_status::TRACKER_LINES != 0 {
+        let located = statuses
+            .iter()
+            .find(|s| s.flags & (notch_status::SEARCHING | notch_status::NONE_FOUND) == 0);
+        match located {
+            Some(s) => println!(
+                "  vibration (no [rotor]): lines found after {:.2} s; at the end lines [{lines}] Hz, notches [{notches}] Hz",
+                s.t_ns.saturating_sub(first.t_ns) as f64 * 1e-9
+            ),
+            None if last.flags & notch_status::NONE_FOUND != 0 => {
+                println!(
+                    "  vibration (no [rotor]): no line above the tracker's margin, nothing notched"
+                )
+            }
+            None => println!(
+                "  vibration (no [rotor]): still searching at the end; estimates carry status bit 64"
+            ),
+        }
+    } else {
+        println!(
+            "  vibration: notches [{notches}] Hz from the configuration; lines measured [{lines}] Hz"
+        );
+    }
+    if let Some(s) = statuses
+        .iter()
+        .find(|s| s.flags & notch_status::MISMATCH != 0)
+    {
+        println!(
+            "  WARNING cross-check: at {:.1} s a measured vibration line [{}] Hz lay far from every notch [{}] Hz; check the vehicle's [rotor]",
+            s.t_ns.saturating_sub(first.t_ns) as f64 * 1e-9,
+            hz(s.line_hz.get(..s.lines as usize).unwrap_or_default()),
+            hz(&s.notch_hz)
+        );
+    }
 }

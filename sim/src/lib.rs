@@ -20,6 +20,8 @@
 //! | `gusty` | 15 kt, moderate turbulence (W20 = 30 kt), speed ±10 % and direction ±15° drifting over minutes | turbulence estimate, moving sustained wind | all mismatches |
 //! | `heading-sweep` | 10 kt, a slow 360° turn at 1°/s: the wind from every side, 6 min | direction-dependent errors | all mismatches |
 //! | `faults` | `paper-closed` with dropouts, outliers, NaN bursts and timestamp jitter on IMU, INS, Pitot, controls | robustness | all mismatches |
+//! | `unknown-rotor` | `paper-closed` vibrating at a 678 rpm rotor (11.3, 22.6, 62.15 Hz) whatever the vehicle file says, no `/sensors/rotor` | the notch filter finding lines it was never told | all mismatches |
+//! | `rotor-drift` | `unknown-rotor` with the rotor speed drifting ±5 % (40 s period) | the notch filter following drifting lines | all mismatches |
 //!
 //! How well the flight is held (seed 1, default duration; `max / RMS` distance of the CG from
 //! the hover point and of the heading from its command):
@@ -114,7 +116,8 @@ use heliwind_shared::vehicle::Vehicle;
 pub use control::FlightMode;
 pub use error::SimError;
 pub use scenario::{
-    FlightParams, KNOT_MPS, Rates, STEP_NS, Scenario, ScenarioInfo, SensorParams, scenarios,
+    FlightParams, KNOT_MPS, Rates, STEP_NS, Scenario, ScenarioInfo, SensorParams,
+    UNKNOWN_ROTOR_RPM, scenarios,
 };
 pub use sensors::{Faults, RotorTruth, TopicFaults};
 pub use simulation::{Sample, Simulation, Summary};

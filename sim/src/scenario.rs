@@ -28,7 +28,7 @@ pub struct ScenarioInfo {
     pub purpose: &'static str,
 }
 
-static SCENARIOS: [ScenarioInfo; 8] = [
+static SCENARIOS: [ScenarioInfo; 10] = [
     ScenarioInfo {
         name: "paper-closed",
         description: "the paper's flight test on autopilot: hover at 4.5 m, 10 kt from 135°, nose 40° off the wind, 20 % heavier than the model, anemometer 5 m upwind, 6 min",
@@ -68,6 +68,16 @@ static SCENARIOS: [ScenarioInfo; 8] = [
         name: "faults",
         description: "paper-closed plus sensor faults: dropouts, outliers, NaN bursts and timestamp jitter on the IMU, INS, Pitot and controls",
         purpose: "robustness of the pipeline: gating, gap handling, no NaN in the output",
+    },
+    ScenarioInfo {
+        name: "unknown-rotor",
+        description: "paper-closed with the rotor at 678 rpm (vibration lines 11.3 Hz 1/rev, 22.6 Hz 2/rev, 62.15 Hz tail), a speed the vehicle file does not give, and no /sensors/rotor",
+        purpose: "the notch filter finding the lines itself (replay with a vehicle file without [rotor], or with a wrong one for the cross-check)",
+    },
+    ScenarioInfo {
+        name: "rotor-drift",
+        description: "unknown-rotor with the rotor speed drifting ±5 % (sinusoid, 40 s period), no /sensors/rotor",
+        purpose: "the notch filter following drifting lines it was never told",
     },
 ];
 
@@ -209,6 +219,9 @@ pub struct Scenario {
     pub rotor: RotorTruth,
 }
 
+/// Main-rotor speed of the `unknown-rotor` scenarios, rpm: 1/rev at 11.3 Hz.
+pub const UNKNOWN_ROTOR_RPM: f64 = 678.0;
+
 /// The paper's test: 10 kt at 4.5 m from 135°, 40° sideslip, 20 % heavier, anemometer 5 m upwind.
 fn paper(name: &str, mode: FlightMode) -> Scenario {
     Scenario {
@@ -336,6 +349,13 @@ impl Scenario {
                 };
                 s
             }
+            "unknown-rotor" => paper(name, FlightMode::Autopilot).unknown_rotor(),
+            "rotor-drift" => {
+                let mut s = paper(name, FlightMode::Autopilot).unknown_rotor();
+                s.rotor.drift_fraction = 0.05;
+                s.rotor.drift_period_s = 40.0;
+                s
+            }
             _ => return None,
         };
         s.name = name.to_owned();
@@ -347,6 +367,19 @@ impl Scenario {
     /// the airspeed response). Sensor errors are untouched (see [`Scenario::ideal_sensors`]).
     pub fn model_consistent(mut self) -> Scenario {
         self.truth = Mismatch::NONE;
+        self
+    }
+
+    /// The same flight with the vibration of a rotor the vehicle file does not describe:
+    /// 678 rpm, 2 blades, tail gear ratio 5.5 (lines at 11.3, 22.6 and 62.15 Hz), and no
+    /// `/sensors/rotor` (nothing tells the pipeline where the lines are).
+    pub fn unknown_rotor(mut self) -> Scenario {
+        self.rotor.rotor = Some(heliwind_shared::vehicle::Rotor {
+            main_rpm: UNKNOWN_ROTOR_RPM,
+            blades: 2,
+            tail_gear_ratio: 5.5,
+        });
+        self.rates.rotor_hz = 0.0;
         self
     }
 
@@ -518,8 +551,7 @@ impl Scenario {
         if !(rt.drift_fraction.is_finite() && (0.0..0.5).contains(&rt.drift_fraction)) {
             return Err(bad("rotor.drift_fraction", "must be in [0, 0.5)".into()));
         }
-        if rt.drift_fraction > 0.0 && !(rt.drift_period_s.is_finite() && rt.drift_period_s > 0.0)
-        {
+        if rt.drift_fraction > 0.0 && !(rt.drift_period_s.is_finite() && rt.drift_period_s > 0.0) {
             return Err(bad(
                 "rotor.drift_period_s",
                 "must be finite and > 0 with a drift".into(),

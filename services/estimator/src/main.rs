@@ -190,13 +190,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         counters.received = c.received;
         counters.rejected = c.rejected;
         counters.published = wind.published() + state.published();
-        counters.dropped =
-            imu.dropped()
-                + ins.dropped()
-                + air.dropped()
-                + controls.dropped()
-                + notch_status.dropped()
-                + inbox.refused();
+        counters.dropped = imu.dropped()
+            + ins.dropped()
+            + air.dropped()
+            + controls.dropped()
+            + notch_status.dropped()
+            + inbox.refused();
         if wake == Wake::Tick {
             health.tick(&counters)?;
         }

@@ -199,6 +199,8 @@ fn every_listed_scenario_exists_with_its_default_duration() {
         "gusty",
         "heading-sweep",
         "faults",
+        "unknown-rotor",
+        "rotor-drift",
     ] {
         assert!(Scenario::by_name(name).is_some(), "{name}");
     }

@@ -161,3 +161,84 @@ fn the_anemometer_reads_the_air_at_its_own_place_with_its_resolution() {
     assert!(wn > 0.0 && we < 0.0, "{wn} {we}");
     assert!((wn.hypot(we) / KNOT_MPS - 10.0).abs() < 2.0);
 }
+
+/// Peak of `psd` (ω, value) within 0.5 rad/s of `f_hz`, over its median.
+fn line_over_median(psd: &[(f64, f64)], f_hz: f64) -> f64 {
+    let w = std::f64::consts::TAU * f_hz;
+    let mut v: Vec<f64> = psd.iter().map(|p| p.1).collect();
+    v.sort_by(f64::total_cmp);
+    let median = v[v.len() / 2];
+    psd.iter()
+        .filter(|(x, _)| (x - w).abs() < 0.5)
+        .map(|p| p.1)
+        .fold(0.0, f64::max)
+        / median
+}
+
+#[test]
+fn the_unknown_rotor_scenario_vibrates_at_a_speed_no_vehicle_file_gives_and_sends_no_rotor_speed() {
+    let s = Scenario::by_name("unknown-rotor").unwrap();
+    // A vehicle file without [rotor]: the lines are the scenario's rotor all the same.
+    let mut vehicle = Vehicle::default_r50().unwrap();
+    vehicle.rotor = None;
+    let mut samples = Vec::new();
+    heliwind_sim::simulate(&s, &vehicle, 1, 30.0, &mut |m| samples.push(m)).unwrap();
+    assert!(!samples.iter().any(|m| matches!(m, Sample::Rotor(_))));
+    let az: Vec<f64> = samples
+        .iter()
+        .filter_map(|s| match s {
+            Sample::Imu(m) => Some(m.accel_mps2[2]),
+            _ => None,
+        })
+        .collect();
+    let psd = welch(&az, 4096, 1.0 / 200.0);
+    let main_hz = heliwind_sim::UNKNOWN_ROTOR_RPM / 60.0;
+    assert!((main_hz - 11.3).abs() < 1e-12);
+    for f in [main_hz, 2.0 * main_hz, 5.5 * main_hz] {
+        let r = line_over_median(&psd, f);
+        assert!(r > 1000.0, "line at {f:.2} Hz only {r:.1} x the median");
+    }
+    // Nothing at the R-50's own lines.
+    for f in [850.0 / 60.0, 850.0 / 30.0] {
+        let r = line_over_median(&psd, f);
+        assert!(r < 10.0, "{f:.2} Hz: {r:.1} x the median");
+    }
+}
+
+#[test]
+fn the_rotor_drift_scenario_moves_its_lines_five_percent() {
+    let s = Scenario::by_name("rotor-drift").unwrap();
+    assert_eq!(s.rotor.drift_fraction, 0.05);
+    let (samples, _) = run(&s, 1, 40.0);
+    assert!(!samples.iter().any(|m| matches!(m, Sample::Rotor(_))));
+    let az: Vec<(f64, f64)> = samples
+        .iter()
+        .filter_map(|s| match s {
+            Sample::Imu(m) => Some((m.t_ns as f64 * 1e-9, m.accel_mps2[2])),
+            _ => None,
+        })
+        .collect();
+    // A quarter period in (10 s) the rotor is 5 % fast, three quarters in (30 s) 5 % slow.
+    let segment = |t: f64| -> Vec<f64> {
+        az.iter()
+            .filter(|(ts, _)| (ts - t).abs() < 2.0)
+            .map(|p| p.1)
+            .collect()
+    };
+    let main_hz = heliwind_sim::UNKNOWN_ROTOR_RPM / 60.0;
+    for (t, factor) in [(10.0, 1.05), (30.0, 0.95)] {
+        let psd = welch(&segment(t), 512, 1.0 / 200.0);
+        let (w_peak, _) = psd
+            .iter()
+            .filter(|(w, _)| (w / std::f64::consts::TAU - main_hz).abs() < 1.5)
+            .copied()
+            .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        let f_peak = w_peak / std::f64::consts::TAU;
+        // 512-point segments: 0.39 Hz bins.
+        assert!(
+            (f_peak - main_hz * factor).abs() < 0.4,
+            "at {t} s the 1/rev line is at {f_peak:.2} Hz, expected {:.2}",
+            main_hz * factor
+        );
+    }
+}

@@ -2,13 +2,13 @@
 //! rate fusion at the step a sample belongs to, status bits, decimation, the estimator-state
 //! message, the counters.
 
-use crate::common::flight::{FlightSpec, Msg, feed, fly, run};
+use crate::common::flight::{FlightSpec, Msg, Run, feed, fly, run};
 use crate::common::{constant_wind_config, r50};
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::model::{N, dcm_inertial_to_body};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::messages::{
-    Air, Controls, ESTIMATOR_STATE_MAX, Imu, Ins, WindEstimate, status,
+    Air, Controls, ESTIMATOR_STATE_MAX, Imu, Ins, NotchStatus, WindEstimate, notch_status, status,
 };
 use nalgebra::Vector3;
 
@@ -305,5 +305,63 @@ fn the_converged_bit_is_set_once_every_wind_sigma_is_below_the_bound() {
         let below = e.wind_ned_std_mps.iter().all(|s| *s < bound);
         assert_eq!(e.status & status::CONVERGED != 0, below, "at {} ns", e.t_ns);
     }
+    assert_ne!(out.estimates.last().unwrap().status & status::CONVERGED, 0);
+}
+
+#[test]
+fn while_the_notch_filter_searches_every_estimate_says_so_and_none_is_converged() {
+    let flight = fly(&FlightSpec::hover(r50(), 20.0, [-3.0, 2.0, 0.0], 0.0, 45));
+    let mut s = stage();
+    let searching = NotchStatus {
+        flags: notch_status::TRACKER_LINES | notch_status::SEARCHING,
+        ..NotchStatus::default()
+    };
+    s.on_notch_status(&searching);
+    // Located at 15 s: long after the wind sigmas fell below the bound (converged otherwise).
+    let located_ns = 15_000 * MS;
+    let mut out = Run::default();
+    let mut told = false;
+    for m in &flight.messages {
+        if !told && m.t_ns() >= located_ns {
+            s.on_notch_status(&NotchStatus {
+                t_ns: located_ns,
+                flags: notch_status::TRACKER_LINES,
+                lines: 1,
+                ..NotchStatus::default()
+            });
+            told = true;
+        }
+        if let Some(e) = feed(&mut s, m).estimate {
+            out.estimates.push(e);
+        }
+    }
+    let bound = EstimatorConfig::builtin()
+        .unwrap()
+        .filter
+        .converged_wind_std_mps;
+    let mut below_while_searching = 0;
+    for e in &out.estimates {
+        let below = e.wind_ned_std_mps.iter().all(|s| *s < bound);
+        if e.t_ns < located_ns {
+            assert_ne!(
+                e.status & status::VIBRATION_SEARCHING,
+                0,
+                "at {} ns",
+                e.t_ns
+            );
+            assert_eq!(e.status & status::CONVERGED, 0, "at {} ns", e.t_ns);
+            below_while_searching += usize::from(below);
+        } else {
+            assert_eq!(
+                e.status & status::VIBRATION_SEARCHING,
+                0,
+                "at {} ns",
+                e.t_ns
+            );
+            assert_eq!(e.status & status::CONVERGED != 0, below, "at {} ns", e.t_ns);
+        }
+    }
+    // The bit really hid a converged filter.
+    assert!(below_while_searching > 0);
     assert_ne!(out.estimates.last().unwrap().status & status::CONVERGED, 0);
 }
