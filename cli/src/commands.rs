@@ -1,9 +1,12 @@
 //! The subcommands.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, bail};
-use heliwind_shared::cli::BadInput;
+use heliwind_shared::cli::{
+    BadInput, check_output_file, prepare_output_folder, refuse_folder_over_inputs,
+    refuse_output_over_inputs,
+};
 use heliwind_shared::vehicle::{DEFAULT_VEHICLE_TOML, Vehicle};
 
 use crate::pipeline::{self, LivePlan, Pacing, ReplayPlan};
@@ -106,6 +109,14 @@ pub struct VibeArgs {
     pub out: PathBuf,
 }
 
+/// The input files a command was given, with their roles for messages.
+fn given<'a>(inputs: &[(&'a str, Option<&'a PathBuf>)]) -> Vec<(&'a str, &'a Path)> {
+    inputs
+        .iter()
+        .filter_map(|(role, path)| path.map(|p| (*role, p.as_path())))
+        .collect()
+}
+
 /// The vehicle file of a flight whose mass is `ratio` × the base mass: the default vehicle with
 /// its `current_kg` set, as a flight-test engineer enters the take-off weight.
 fn vehicle_with_mass_ratio(ratio: f64) -> anyhow::Result<(String, Vehicle)> {
@@ -125,8 +136,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     const SEED: u64 = 1;
     let scenario = heliwind_sim::Scenario::by_name(SCENARIO)
         .ok_or_else(|| anyhow::anyhow!("the built-in scenario `{SCENARIO}` is missing"))?;
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("creating the demo folder {}", a.out.display()))?;
+    prepare_output_folder(&a.out)?;
     let capture = a.out.join("capture.mcap");
     let vehicle_path = a.out.join("vehicle.toml");
     let log = a.out.join("log.mcap");
@@ -182,6 +192,15 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             .unwrap_or("capture");
         a.capture.with_file_name(format!("{stem}.log.mcap"))
     });
+    // Before anything is read or started: the log must not replace an input, and it must be
+    // writable (the logger would otherwise fail after every other service has started).
+    let inputs = given(&[
+        ("capture", Some(&a.capture)),
+        ("vehicle file", a.vehicle.as_ref()),
+        ("configuration", a.config.as_ref()),
+    ]);
+    refuse_output_over_inputs(&out, &inputs)?;
+    check_output_file(&out)?;
     let plan = ReplayPlan {
         capture: a.capture,
         vehicle: a.vehicle,
@@ -220,6 +239,8 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             names.join(", ")
         ))
     })?;
+    refuse_output_over_inputs(&out, &given(&[("vehicle file", a.vehicle.as_ref())]))?;
+    check_output_file(&out)?;
     let vehicle = Vehicle::load_or_default(a.vehicle.as_deref())?;
     let duration_s = match a.minutes {
         Some(m) if m.is_finite() && m > 0.0 => m * 60.0,
@@ -256,6 +277,10 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
         None => heliwind_report::ReferenceChoice::Auto,
         Some(r) => r.parse().map_err(BadInput)?,
     };
+    let inputs = given(&[("log", Some(&a.log))]);
+    refuse_output_over_inputs(&a.out, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::files::ALL, &inputs)?;
+    prepare_output_folder(&a.out)?;
     let summary = heliwind_report::run_report(&a.log, &a.out, reference).map_err(report_error)?;
     for line in summary.headline() {
         println!("{line}");
@@ -264,6 +289,13 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    let inputs = given(&[
+        ("capture", a.capture.as_ref()),
+        ("vehicle file", a.vehicle.as_ref()),
+        ("configuration", a.config.as_ref()),
+    ]);
+    refuse_output_over_inputs(&a.out, &inputs)?;
+    check_output_file(&a.out)?;
     pipeline::supervise(&LivePlan {
         config: a.config,
         namespace: a.namespace,
@@ -273,6 +305,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     })
 }
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
+    let inputs = given(&[("capture", Some(&a.capture))]);
+    refuse_output_over_inputs(&a.out, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::vibe::FILES, &inputs)?;
+    prepare_output_folder(&a.out)?;
     let summary = heliwind_report::run_vibe(&a.capture, &a.out).map_err(report_error)?;
     for line in summary.headline() {
         println!("{line}");

@@ -181,28 +181,41 @@ fn wait_timeout(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
 
 /// Splits a pipeline configuration into one file per service (in `dir`); returns the
 /// `--config` argument of each service that has a table.
+///
+/// Each table is validated here, with the service's own loader, before any file is written or
+/// any service started: an error names the user's file and the full key (`estimator.ukf.alpha`),
+/// never the per-service copy in the working directory.
 fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, PathBuf>> {
     let file = config.display().to_string();
-    let text = std::fs::read_to_string(config).with_context(|| format!("reading {file}"))?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| BadInput(format!("{file}: {}", e.message())))?;
+    let text = heliwind_shared::config::read_text(config)?;
+    let table = heliwind_shared::config::parse_document(&text, &file)?;
     let mut out = BTreeMap::new();
     for (key, value) in table {
-        if !["notch-filter", "estimator", "wind-stats"].contains(&key.as_str()) {
-            bail!(BadInput(format!(
-                "{file}: key `{key}`: unknown table (expected notch-filter, estimator, wind-stats)"
-            )));
-        }
         let toml::Value::Table(t) = value else {
             bail!(BadInput(format!("{file}: key `{key}`: must be a table")));
         };
+        let service_text = toml::to_string(&t).context("encoding a service config")?;
         let path = dir.join(format!("{key}.toml"));
-        std::fs::write(
-            &path,
-            toml::to_string(&t).context("encoding a service config")?,
-        )
-        .with_context(|| format!("writing {}", path.display()))?;
+        let origin = path.display().to_string();
+        let checked = match key.as_str() {
+            "notch-filter" => {
+                heliwind_notch_filter::NotchConfig::from_toml_str(&service_text, &origin).map(drop)
+            }
+            "estimator" => {
+                heliwind_estimator::config::EstimatorConfig::from_toml_str(&service_text, &origin)
+                    .map(drop)
+            }
+            "wind-stats" => {
+                heliwind_wind_stats::WindStatsConfig::from_toml_str(&service_text, &origin)
+                    .map(drop)
+            }
+            _ => bail!(BadInput(format!(
+                "{file}: key `{key}`: unknown table (expected notch-filter, estimator, wind-stats)"
+            ))),
+        };
+        checked.map_err(|e| e.within_table(&file, &key))?;
+        std::fs::write(&path, service_text)
+            .with_context(|| format!("writing {}", path.display()))?;
         out.insert(key, path);
     }
     Ok(out)

@@ -5,6 +5,7 @@
 //! [`Summary`] plus the [`Curves`] the plots draw.
 
 use heliwind_shared::capture::Capture;
+use heliwind_shared::limits;
 use heliwind_shared::messages::{Anemometer, TruthWind, WindEstimate, WindReport};
 
 use crate::accuracy::{self, SustainedCurve};
@@ -21,6 +22,10 @@ use crate::turbulence::{self, TurbulenceCurves};
 
 /// The topic of the estimate.
 pub const ESTIMATE_TOPIC: &str = "/estimate/wind";
+
+/// The physical range of a wind component, m/s: estimates and references outside it are
+/// skipped and counted, never averaged.
+const WIND_RANGE: std::ops::RangeInclusive<f64> = -limits::WIND_MPS..=limits::WIND_MPS;
 
 /// The topic of wind-stats' report.
 pub const WIND_REPORT_TOPIC: &str = "/wind/report";
@@ -176,7 +181,10 @@ pub fn analyse_with_curves(
         .map(|k| {
             (
                 k,
-                Series::new(raw_reference.iter().map(|(t, w)| (seconds(*t, t0_ns), *w))),
+                Series::within(
+                    raw_reference.iter().map(|(t, w)| (seconds(*t, t0_ns), *w)),
+                    WIND_RANGE,
+                ),
             )
         })
         .filter(|(_, s)| s.len() >= 2);
@@ -189,10 +197,27 @@ pub fn analyse_with_curves(
             ei.non_finite_skipped
         ));
     }
+    if ei.out_of_range_skipped > 0 {
+        notes.push(format!(
+            "{} `{ESTIMATE_TOPIC}` samples with a wind component beyond ±{} m/s were skipped: no flyable wind is that strong, so they are filter faults and are not judged",
+            ei.out_of_range_skipped,
+            limits::WIND_MPS
+        ));
+    }
     if ei.gaps > 0 {
         notes.push(format!(
             "`{ESTIMATE_TOPIC}` has {} gap(s) longer than {:.2} s (longest {:.1} s); gaps count as uncovered",
             ei.gaps, ei.gap_limit_s, ei.longest_gap_s
+        ));
+    }
+    if let Some((k, r)) = &reference_series
+        && r.info().out_of_range_skipped > 0
+    {
+        notes.push(format!(
+            "{} `{}` samples beyond ±{} m/s were skipped (a faulty reference)",
+            r.info().out_of_range_skipped,
+            k.topic(),
+            limits::WIND_MPS
         ));
     }
     if let (Some(k), None) = (kind, &reference_series) {
@@ -334,19 +359,23 @@ pub fn analyse_with_curves(
 }
 
 pub(crate) fn read_estimate(estimates: &[WindEstimate], t0_ns: u64) -> EstimateSeries {
-    let wind = Series::new(
+    let wind = Series::within(
         estimates
             .iter()
             .map(|e| (seconds(e.t_ns, t0_ns), e.wind_ned_mps)),
+        WIND_RANGE,
     );
-    let std = Series::new(
+    let std = Series::within(
         estimates
             .iter()
             .map(|e| (seconds(e.t_ns, t0_ns), e.wind_ned_std_mps)),
+        0.0..=limits::WIND_STD_MPS,
     );
+    // Attitude within one turn either way (the yaw is unwrapped after this).
+    let attitude_range = -std::f64::consts::TAU..=std::f64::consts::TAU;
     let finite: Vec<&WindEstimate> = estimates
         .iter()
-        .filter(|e| e.euler_rad.iter().all(|v| v.is_finite()))
+        .filter(|e| e.euler_rad.iter().all(|v| attitude_range.contains(v)))
         .collect();
     let mut yaw: Vec<f64> = finite.iter().map(|e| e.euler_rad[2]).collect();
     unwrap_rad(&mut yaw);

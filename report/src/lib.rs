@@ -69,6 +69,20 @@ pub mod files {
     pub const REPORT_MD: &str = "report.md";
     /// The spectra behind the frequency plots.
     pub const SPECTRA_JSON: &str = "spectra.json";
+    /// Every file the report may write into its folder (the command refuses a folder where one
+    /// of them is its input).
+    pub const ALL: [&str; 10] = [
+        SUMMARY_JSON,
+        REPORT_MD,
+        SPECTRA_JSON,
+        crate::plot::WIND_TIME_PNG,
+        crate::plot::SPECTRA_NED_PNG,
+        crate::plot::SPECTRA_BODY_PNG,
+        crate::plot::SUSTAINED_PNG,
+        crate::plot::TURBULENCE_PNG,
+        crate::plot::FILTER_PNG,
+        crate::plot::DIAL_PNG,
+    ];
 }
 
 /// What [`run_report`] produced.

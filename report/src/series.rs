@@ -7,8 +7,9 @@
 //! interpolant over the covered part of an interval. An interval between two samples that is
 //! longer than the series' gap limit is not interpolated: it is a gap, counted as uncovered.
 //!
-//! Non-finite samples are dropped when a series is built (and counted); samples are sorted by
-//! time and a repeated instant keeps its first sample.
+//! Non-finite samples, and with [`Series::within`] samples outside a physical range, are dropped
+//! when a series is built (and counted); samples are sorted by time and a repeated instant keeps
+//! its first sample.
 
 /// Shortest interval that counts as a gap, s (the contract's `fill` rule).
 pub const GAP_S: f64 = 0.1;
@@ -69,6 +70,9 @@ pub struct SeriesInfo {
     pub samples: usize,
     /// Samples dropped because a component was not finite.
     pub non_finite_skipped: usize,
+    /// Samples dropped because a component was outside the signal's physical range.
+    #[serde(default)]
+    pub out_of_range_skipped: usize,
     /// Samples dropped because their instant repeated an earlier one.
     pub duplicates_skipped: usize,
     /// Median sampling rate, Hz (0 with fewer than two samples).
@@ -99,13 +103,26 @@ pub struct Series<const N: usize> {
 impl<const N: usize> Series<N> {
     /// Builds a series; non-finite samples are dropped, samples sorted, repeated instants dropped.
     pub fn new(samples: impl IntoIterator<Item = (f64, [f64; N])>) -> Self {
+        Self::within(samples, f64::NEG_INFINITY..=f64::INFINITY)
+    }
+
+    /// Like [`Series::new`], also dropping (and counting) samples with a component outside
+    /// `range`: a value no sensor or filter of a flying helicopter gives is a fault, and its
+    /// square would swamp (or overflow) every sum it entered.
+    pub fn within(
+        samples: impl IntoIterator<Item = (f64, [f64; N])>,
+        range: std::ops::RangeInclusive<f64>,
+    ) -> Self {
         let mut raw: Vec<(f64, [f64; N])> = Vec::new();
         let mut non_finite = 0;
+        let mut out_of_range = 0;
         for (t, x) in samples {
-            if t.is_finite() && x.iter().all(|v| v.is_finite()) {
-                raw.push((t, x));
-            } else {
+            if !(t.is_finite() && x.iter().all(|v| v.is_finite())) {
                 non_finite += 1;
+            } else if !x.iter().all(|v| range.contains(v)) {
+                out_of_range += 1;
+            } else {
+                raw.push((t, x));
             }
         }
         raw.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -145,6 +162,7 @@ impl<const N: usize> Series<N> {
         let info = SeriesInfo {
             samples: t_s.len(),
             non_finite_skipped: non_finite,
+            out_of_range_skipped: out_of_range,
             duplicates_skipped: duplicates,
             rate_hz: if median_dt > 0.0 {
                 1.0 / median_dt
@@ -410,6 +428,24 @@ mod tests {
         assert_eq!(s.info().non_finite_skipped, 1);
         assert_eq!(s.info().duplicates_skipped, 1);
         assert_eq!(s.value_at(0.015), Some([2.5]));
+    }
+
+    #[test]
+    fn samples_outside_the_range_are_dropped_and_counted() {
+        let s = Series::within(
+            [
+                (0.0, [1.0]),
+                (0.01, [1e300]),
+                (0.02, [-1e300]),
+                (0.03, [3.0]),
+            ],
+            -80.0..=80.0,
+        );
+        assert_eq!(s.len(), 2);
+        assert_eq!(s.info().out_of_range_skipped, 2);
+        assert_eq!(s.info().non_finite_skipped, 0);
+        let sd = s.moments(0.0, 0.03).std().unwrap()[0];
+        assert!(sd.is_finite() && sd > 0.0, "{sd}");
     }
 
     #[test]

@@ -6,7 +6,8 @@
 //! # Method
 //!
 //! 1. The samples of `/sensors/imu` in time order; the rate is the median interval's. A pause
-//!    (an interval outside 0.5–1.5 median intervals) or a non-finite sample breaks the record,
+//!    (an interval outside 0.5–1.5 median intervals), a non-finite sample or one outside the
+//!    physical ranges (`heliwind_shared::limits`: a broken sensor, not vibration) breaks the record,
 //!    and no Welch segment spans a break.
 //! 2. Welch PSD of each axis (gyro x y z, accelerometer x y z; Hann, 50 % overlap) with bins of
 //!    at most 0.1 Hz where the capture gives at least eight segments.
@@ -33,6 +34,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use heliwind_shared::capture::Capture;
+use heliwind_shared::limits;
 use heliwind_shared::messages::Imu;
 use serde::{Deserialize, Serialize};
 
@@ -71,6 +73,8 @@ pub const NOTCH_Q: f64 = 4.0;
 pub const NOTCH_TOML: &str = "notch.toml";
 /// The survey's JSON summary.
 pub const VIBE_JSON: &str = "vibe.json";
+/// Every file the survey may write into its folder.
+pub const FILES: [&str; 3] = [crate::plot::VIBE_PNG, NOTCH_TOML, VIBE_JSON];
 
 /// A line as seen on one axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,6 +133,9 @@ pub struct VibeSummary {
     pub samples: usize,
     /// Non-finite samples skipped.
     pub non_finite_skipped: usize,
+    /// Samples outside the physical ranges ([`heliwind_shared::limits`]) skipped.
+    #[serde(default)]
+    pub out_of_range_skipped: usize,
     /// Breaks in the record (pauses).
     pub breaks: usize,
     /// Span, s.
@@ -227,6 +234,7 @@ struct Channels {
     rate_hz: f64,
     samples: usize,
     non_finite: usize,
+    out_of_range: usize,
     breaks: usize,
     duration_s: f64,
 }
@@ -252,6 +260,7 @@ fn channels(imu: &[Imu], topic: &'static str) -> Result<Channels, AnalysisError>
         rate_hz: 1.0 / dt,
         samples: 0,
         non_finite: 0,
+        out_of_range: 0,
         breaks: 0,
         duration_s: t.last().copied().unwrap_or(0.0) - t.first().copied().unwrap_or(0.0),
     };
@@ -272,16 +281,32 @@ fn channels(imu: &[Imu], topic: &'static str) -> Result<Channels, AnalysisError>
             m.accel_mps2[1],
             m.accel_mps2[2],
         ];
-        let ok = v.iter().all(|x| x.is_finite());
+        let finite = v.iter().all(|x| x.is_finite());
+        let in_range = m.gyro_radps.iter().all(|g| g.abs() <= limits::GYRO_RADPS)
+            && m.accel_mps2.iter().all(|a| a.abs() <= limits::ACCEL_MPS2);
+        let ok = finite && in_range;
         out.valid.push(ok);
         if ok {
             out.samples += 1;
-        } else {
+        } else if !finite {
             out.non_finite += 1;
+        } else {
+            out.out_of_range += 1;
         }
         for (c, x) in out.x.iter_mut().zip(v) {
             c.push(if ok { x } else { 0.0 });
         }
+    }
+    if out.samples == 0 {
+        return Err(AnalysisError::BadImu {
+            topic,
+            reason: format!(
+                "none of its {} samples is finite and within the physical ranges (gyro ±{} rad/s, accelerometer ±{} m/s²)",
+                sorted.len(),
+                limits::GYRO_RADPS,
+                limits::ACCEL_MPS2
+            ),
+        });
     }
     Ok(out)
 }
@@ -582,6 +607,14 @@ pub fn survey_with_curves(
             ch.non_finite
         ));
     }
+    if ch.out_of_range > 0 {
+        notes.push(format!(
+            "{} samples outside the physical ranges (gyro ±{} rad/s, accelerometer ±{} m/s²) were skipped like a pause",
+            ch.out_of_range,
+            limits::GYRO_RADPS,
+            limits::ACCEL_MPS2
+        ));
+    }
     if ch.breaks > 0 {
         notes.push(format!(
             "the record breaks {} time(s) (an interval outside 0.5–1.5 sampling intervals); no segment spans a break",
@@ -637,6 +670,7 @@ pub fn survey_with_curves(
         topic: TOPIC.to_owned(),
         samples: ch.samples,
         non_finite_skipped: ch.non_finite,
+        out_of_range_skipped: ch.out_of_range,
         breaks: ch.breaks,
         duration_s: ch.duration_s,
         rate_hz: ch.rate_hz,

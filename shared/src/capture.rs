@@ -22,17 +22,36 @@ use crate::topics;
 /// Chunks are closed at this uncompressed size; the logger also closes them on a timer.
 pub const CHUNK_SIZE_BYTES: u64 = 256 * 1024;
 
+/// The reader refuses to decompress more message bytes than this many times the file's size:
+/// heliwind's own captures and logs expand about 6× (JSON under zstd), so a file that expands
+/// further is corrupt or built to exhaust memory (a "zip bomb"), and is read only up to there.
+pub const MAX_EXPANSION: u64 = 64;
+
 /// A capture or log that could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum CaptureError {
-    /// The file could not be opened, read or written.
-    #[error("{file}: {source}")]
+    /// The file could not be opened or read. The OS error is part of the message (not a
+    /// `source`), so a report of the whole chain says it once.
+    #[error("{file}: {error}")]
     Io {
         /// The file.
         file: String,
         /// Why.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
+    },
+    /// Writing failed (a full disk: "No space left on device").
+    #[error("{file}: cannot write: {reason}")]
+    Write {
+        /// The file.
+        file: String,
+        /// What the OS or the encoder said.
+        reason: String,
+    },
+    /// The file does not start with the MCAP magic bytes: it is no MCAP file at all.
+    #[error("{file}: not an MCAP file (it does not start with the MCAP magic bytes)")]
+    NotMcap {
+        /// The file.
+        file: String,
     },
     /// The MCAP structure is broken (truncated, corrupt chunk, bad magic, …).
     #[error("{file}: not a readable MCAP file after {messages} messages: {reason}")]
@@ -161,9 +180,9 @@ impl CaptureWriter<BufWriter<File>> {
     /// Creates (truncates) `path`.
     pub fn create(path: &Path) -> Result<Self, CaptureError> {
         let file = path.display().to_string();
-        let handle = File::create(path).map_err(|source| CaptureError::Io {
+        let handle = File::create(path).map_err(|error| CaptureError::Write {
             file: file.clone(),
-            source,
+            reason: error.to_string(),
         })?;
         CaptureWriter::new(BufWriter::new(handle), &file)
     }
@@ -180,7 +199,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
             .profile("")
             .library(concat!("heliwind/", env!("CARGO_PKG_VERSION")))
             .create(sink)
-            .map_err(|e| mcap_error(file, 0, e))?;
+            .map_err(|e| write_error(file, e))?;
         Ok(CaptureWriter {
             inner,
             file: file.to_owned(),
@@ -201,9 +220,9 @@ impl<W: Write + Seek> CaptureWriter<W> {
         msg: &T,
         publish_time_ns: u64,
     ) -> Result<(), CaptureError> {
-        let json = serde_json::to_vec(msg).map_err(|e| CaptureError::Io {
+        let json = serde_json::to_vec(msg).map_err(|e| CaptureError::Write {
             file: self.file.clone(),
-            source: std::io::Error::other(e),
+            reason: e.to_string(),
         })?;
         let (channel_id, sequence) = self.channel::<T>(topic)?;
         self.inner
@@ -216,7 +235,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
                 },
                 &json,
             )
-            .map_err(|e| mcap_error(&self.file, 0, e))
+            .map_err(|e| write_error(&self.file, e))
     }
 
     /// Writes a metadata record (e.g. the scenario and seed of a simulated capture).
@@ -230,19 +249,19 @@ impl<W: Write + Seek> CaptureWriter<W> {
                 name: name.to_owned(),
                 metadata: entries,
             })
-            .map_err(|e| mcap_error(&self.file, 0, e))
+            .map_err(|e| write_error(&self.file, e))
     }
 
     /// Closes the current chunk so that everything written so far survives a crash.
     pub fn flush(&mut self) -> Result<(), CaptureError> {
-        self.inner.flush().map_err(|e| mcap_error(&self.file, 0, e))
+        self.inner.flush().map_err(|e| write_error(&self.file, e))
     }
 
     /// Writes the summary, indexes and footer.
     pub fn finish(mut self) -> Result<W, CaptureError> {
         self.inner
             .finish()
-            .map_err(|e| mcap_error(&self.file, 0, e))?;
+            .map_err(|e| write_error(&self.file, e))?;
         Ok(self.inner.into_inner())
     }
 
@@ -257,14 +276,14 @@ impl<W: Write + Seek> CaptureWriter<W> {
                 Some(id) => *id,
                 None => {
                     let schema = serde_json::to_vec_pretty(&<T as Message>::schema_json())
-                        .map_err(|e| CaptureError::Io {
+                        .map_err(|e| CaptureError::Write {
                             file: self.file.clone(),
-                            source: std::io::Error::other(e),
+                            reason: e.to_string(),
                         })?;
                     let id = self
                         .inner
                         .add_schema(T::SCHEMA_NAME, "jsonschema", &schema)
-                        .map_err(|e| mcap_error(&self.file, 0, e))?;
+                        .map_err(|e| write_error(&self.file, e))?;
                     self.schemas.insert(T::SCHEMA_NAME, id);
                     id
                 }
@@ -272,9 +291,17 @@ impl<W: Write + Seek> CaptureWriter<W> {
         let id = self
             .inner
             .add_channel(schema_id, topic, "json", &BTreeMap::new())
-            .map_err(|e| mcap_error(&self.file, 0, e))?;
+            .map_err(|e| write_error(&self.file, e))?;
         self.channels.insert(topic.to_owned(), (id, 1));
         Ok((id, 0))
+    }
+}
+
+/// What the MCAP library said, with the OS error of an I/O failure (its own message omits it).
+fn mcap_reason(e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => io.to_string(),
+        other => other.to_string(),
     }
 }
 
@@ -282,7 +309,14 @@ fn mcap_error(file: &str, messages: usize, e: mcap::McapError) -> CaptureError {
     CaptureError::Mcap {
         file: file.to_owned(),
         messages,
-        reason: e.to_string(),
+        reason: mcap_reason(&e),
+    }
+}
+
+fn write_error(file: &str, e: mcap::McapError) -> CaptureError {
+    CaptureError::Write {
+        file: file.to_owned(),
+        reason: mcap_reason(&e),
     }
 }
 
@@ -355,14 +389,164 @@ pub fn read_capture(path: &Path) -> Result<Capture, CaptureError> {
     }
 }
 
+/// The messages of an in-memory MCAP file, in file order, with the checks of
+/// `mcap::MessageStream` (schemas and channels linked, conflicting redefinitions refused). Unlike
+/// it, every record's length (inside chunks too) is bounded by [`MAX_EXPANSION`] times the
+/// file's size, and a schema or channel record whose length-prefixed fields do not fit in the
+/// record is damage — the MCAP parser would reserve the prefix's length first, so one corrupt
+/// byte could make it allocate gigabytes (found by the fuzz tests). Records other than schemas,
+/// channels and messages are not parsed.
+struct Messages<'a> {
+    reader: mcap::sans_io::LinearReader,
+    channels: mcap::read::ChannelAccumulator<'static>,
+    rest: &'a [u8],
+    past_data_end: bool,
+    done: bool,
+}
+
+impl<'a> Messages<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        let limit = MAX_EXPANSION.saturating_mul(bytes.len() as u64);
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_emit_chunks(false)
+            .with_record_length_limit(usize::try_from(limit).unwrap_or(usize::MAX));
+        Messages {
+            reader: mcap::sans_io::LinearReader::new_with_options(options),
+            channels: mcap::read::ChannelAccumulator::default(),
+            rest: bytes,
+            past_data_end: false,
+            done: false,
+        }
+    }
+
+    fn next_inner(&mut self) -> Option<Result<mcap::Message<'static>, mcap::McapError>> {
+        use mcap::records::{Record, op};
+        use mcap::sans_io::LinearReadEvent;
+        loop {
+            let event = match self.reader.next_event()? {
+                Ok(event) => event,
+                Err(e) => return Some(Err(e)),
+            };
+            let (opcode, data) = match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(self.rest.len());
+                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    self.reader.notify_read(n);
+                    self.rest = &self.rest[n..];
+                    continue;
+                }
+                LinearReadEvent::Record { opcode, data } => (opcode, data),
+            };
+            if opcode == op::DATA_END {
+                // The summary repeats schemas and channels: read on to the end magic (a cut
+                // summary is still reported) without parsing.
+                self.past_data_end = true;
+                continue;
+            }
+            if self.past_data_end || ![op::SCHEMA, op::CHANNEL, op::MESSAGE].contains(&opcode) {
+                continue;
+            }
+            if !length_prefixes_fit(opcode, data) {
+                return Some(Err(mcap::McapError::UnexpectedEoc));
+            }
+            match mcap::read::parse_record(opcode, data) {
+                Err(e) => return Some(Err(e)),
+                Ok(Record::Schema { header, data }) => {
+                    if let Err(e) = self.channels.add_schema_from_slice(header, &data) {
+                        return Some(Err(e));
+                    }
+                }
+                Ok(Record::Channel(channel)) => {
+                    if let Err(e) = self.channels.add_channel(channel) {
+                        return Some(Err(e));
+                    }
+                }
+                Ok(Record::Message { header, data }) => {
+                    let Some(channel) = self.channels.get(header.channel_id) else {
+                        return Some(Err(mcap::McapError::UnknownChannel(
+                            header.sequence,
+                            header.channel_id,
+                        )));
+                    };
+                    return Some(Ok(mcap::Message {
+                        channel,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        data: std::borrow::Cow::Owned(data.into_owned()),
+                    }));
+                }
+                Ok(_) => {}
+            }
+        }
+    }
+}
+
+impl Iterator for Messages<'_> {
+    type Item = Result<mcap::Message<'static>, mcap::McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let item = self.next_inner();
+        if !matches!(item, Some(Ok(_))) {
+            self.done = true;
+        }
+        item
+    }
+}
+
+/// Whether the length-prefixed fields of a schema or channel record lie inside the record:
+/// schema `id:u16 name:str encoding:str data:bytes`, channel `id:u16 schema_id:u16 topic:str
+/// message_encoding:str metadata:map<str,str>` (each `str`, `bytes` and `map` a u32 length, the
+/// map's holding `str` pairs).
+fn length_prefixes_fit(opcode: u8, data: &[u8]) -> bool {
+    use mcap::records::op;
+    /// Skips a u32-length-prefixed field at `*at`; false when it does not fit in `data`.
+    fn field(data: &[u8], at: &mut usize) -> Option<usize> {
+        let len_bytes: [u8; 4] = data.get(*at..*at + 4)?.try_into().ok()?;
+        let len = u32::from_le_bytes(len_bytes) as usize;
+        let start = *at + 4;
+        let end = start.checked_add(len).filter(|e| *e <= data.len())?;
+        *at = end;
+        Some(start)
+    }
+    let check = || -> Option<()> {
+        match opcode {
+            op::SCHEMA => {
+                let mut at = 2;
+                for _ in 0..3 {
+                    field(data, &mut at)?;
+                }
+            }
+            op::CHANNEL => {
+                let mut at = 4;
+                field(data, &mut at)?;
+                field(data, &mut at)?;
+                let start = field(data, &mut at)?;
+                let map = &data[start..at];
+                let mut m = 0;
+                while m < map.len() {
+                    field(map, &mut m)?;
+                    field(map, &mut m)?;
+                }
+            }
+            _ => {}
+        }
+        Some(())
+    };
+    check().is_some()
+}
+
 /// Reads a capture as far as it is readable: the messages up to the first structural problem,
-/// and that problem. Decoding errors (a message lacking a field, a wrong schema) are still
-/// returned as `Err`: they are bad input, not damage.
+/// and that problem. Decoding errors (a message lacking a field, a wrong schema) and a file that
+/// is no MCAP at all are still returned as `Err`: they are bad input, not damage.
 pub fn read_capture_lenient(path: &Path) -> Result<(Capture, Option<CaptureError>), CaptureError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| CaptureError::Io {
+    let bytes = std::fs::read(path).map_err(|error| CaptureError::Io {
         file: file.clone(),
-        source,
+        error,
     })?;
     read_capture_bytes(&bytes, &file)
 }
@@ -373,11 +557,15 @@ pub fn read_capture_bytes(
     file: &str,
 ) -> Result<(Capture, Option<CaptureError>), CaptureError> {
     let mut capture = Capture::default();
-    let stream = match mcap::MessageStream::new(bytes) {
-        Ok(s) => s,
-        Err(e) => return Ok((capture, Some(mcap_error(file, 0, e)))),
-    };
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(CaptureError::NotMcap {
+            file: file.to_owned(),
+        });
+    }
+    let stream = Messages::new(bytes);
     let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
+    let mut expanded: u64 = 0;
+    let expansion_limit = MAX_EXPANSION.saturating_mul(bytes.len() as u64);
     for item in stream {
         let message = match item {
             Ok(m) => m,
@@ -386,6 +574,20 @@ pub fn read_capture_bytes(
                 return Ok((capture, Some(mcap_error(file, n, e))));
             }
         };
+        expanded += message.data.len() as u64 + message.channel.topic.len() as u64;
+        if expanded > expansion_limit {
+            let n = capture.records.len();
+            return Ok((
+                capture,
+                Some(CaptureError::Mcap {
+                    file: file.to_owned(),
+                    messages: n,
+                    reason: format!(
+                        "its messages decompress to more than {MAX_EXPANSION}× the file's size (corrupt, or built to exhaust memory)"
+                    ),
+                }),
+            ));
+        }
         let topic = message.channel.topic.clone();
         let index = {
             let count = per_topic.entry(topic.clone()).or_insert(0);
@@ -475,6 +677,32 @@ mod tests {
         let imu: Vec<Imu> = cap.messages("/sensors/imu");
         assert_eq!(imu[3].t_ns, 15_000_000);
         assert_eq!(imu[3].accel_mps2, [0.0, 0.0, -9.81]);
+    }
+
+    #[test]
+    fn a_file_that_is_not_mcap_is_an_error_not_damage() {
+        let err = read_capture_bytes(b"name = \"a vehicle file\"\n", "v.toml").unwrap_err();
+        assert!(matches!(err, CaptureError::NotMcap { .. }), "{err:?}");
+        assert!(
+            err.to_string().starts_with("v.toml: not an MCAP file"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_full_disk_says_no_space_left_with_the_path() {
+        // /dev/full accepts the open and fails every write with ENOSPC.
+        let full = Path::new("/dev/full");
+        assert!(full.exists(), "the test needs /dev/full (Linux)");
+        let mut w = CaptureWriter::create(full).unwrap();
+        let imu = Imu::default();
+        let err = (0..100_000)
+            .find_map(|_| w.write("/sensors/imu", &imu).err())
+            .or_else(|| w.finish().err())
+            .expect("writing to /dev/full must fail");
+        let text = err.to_string();
+        assert!(text.starts_with("/dev/full: cannot write: "), "{text}");
+        assert!(text.contains("No space left on device"), "{text}");
     }
 
     #[test]

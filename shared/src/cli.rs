@@ -3,7 +3,7 @@
 //! Exit status (contract): 0 success, 2 bad usage or bad input (with a message that names the
 //! file and the problem), 1 any other failure.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use crate::ipc::DEFAULT_NAMESPACE;
@@ -49,13 +49,17 @@ pub fn init_telemetry(default_filter: &str) {
 pub struct BadInput(pub String);
 
 /// Prints `err` with its whole context chain and maps it to the contract's exit status: 2 when
-/// the chain holds a [`BadInput`], a configuration or capture error, 1 otherwise.
+/// the chain holds a [`BadInput`], a configuration error or a capture that cannot be read, 1
+/// otherwise (a capture that cannot be written included).
 pub fn report(err: &anyhow::Error) -> ExitCode {
     eprintln!("error: {err:#}");
+    // A capture that cannot be written (a full disk) is not the user's input: status 1.
     let bad_input = err.chain().any(|cause| {
         cause.is::<BadInput>()
             || cause.is::<crate::config::ConfigError>()
-            || cause.is::<crate::capture::CaptureError>()
+            || cause
+                .downcast_ref::<crate::capture::CaptureError>()
+                .is_some_and(|e| !matches!(e, crate::capture::CaptureError::Write { .. }))
     });
     if bad_input {
         ExitCode::from(2)
@@ -69,5 +73,118 @@ pub fn main_with(run: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => report(&err),
+    }
+}
+
+/// Refuses an output that is the same file as one of the command's inputs (`replay X --out X`
+/// would destroy the capture): same device and inode, so a symbolic or hard link, `./X` and an
+/// absolute path are all caught. `inputs` pairs each input's role (for the message) with its
+/// path; an input that does not exist is left to the command to report.
+pub fn refuse_output_over_inputs(out: &Path, inputs: &[(&str, &Path)]) -> Result<(), BadInput> {
+    for (role, input) in inputs {
+        if same_file(out, input) {
+            return Err(BadInput(format!(
+                "--out {} is the {role} {} itself: writing it would destroy the input; choose another output",
+                out.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The folder a file output goes into (`.` for a bare file name).
+fn folder_of(out: &Path) -> PathBuf {
+    match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Checks, before anything starts, that the file `out` can be written: its folder exists and
+/// takes a new file (tried with a probe file that is removed at once, so a read-only mount is
+/// caught as well as permissions), and an existing `out` is a file that opens for writing
+/// (opened without truncating it).
+pub fn check_output_file(out: &Path) -> Result<(), BadInput> {
+    let bad = |what: String| BadInput(format!("--out {}: {what}", out.display()));
+    if let Ok(meta) = std::fs::metadata(out) {
+        if meta.is_dir() {
+            return Err(bad("is a folder; a file name is needed".into()));
+        }
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(out)
+            .map_err(|e| bad(format!("cannot be written: {e}")))?;
+        return Ok(());
+    }
+    let folder = folder_of(out);
+    match std::fs::metadata(&folder) {
+        Ok(meta) if meta.is_dir() => {}
+        Ok(_) => {
+            return Err(bad(format!("{} is not a folder", folder.display())));
+        }
+        Err(e) => {
+            return Err(bad(format!(
+                "the folder {} does not exist ({e})",
+                folder.display()
+            )));
+        }
+    }
+    probe_folder(&folder).map_err(|e| {
+        bad(format!(
+            "the folder {} is not writable: {e}",
+            folder.display()
+        ))
+    })
+}
+
+/// Creates the output folder `out` (and its parents) if needed and checks that it takes files.
+pub fn prepare_output_folder(out: &Path) -> Result<(), BadInput> {
+    let bad = |what: String| BadInput(format!("--out {}: {what}", out.display()));
+    if out.exists() && !out.is_dir() {
+        return Err(bad("is a file; the output is a folder".into()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| bad(format!("cannot create the folder: {e}")))?;
+    probe_folder(out).map_err(|e| bad(format!("the folder is not writable: {e}")))
+}
+
+/// Creates and removes a uniquely named file in `folder`.
+fn probe_folder(folder: &Path) -> std::io::Result<()> {
+    let probe = folder.join(format!(".heliwind-write-check-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)?;
+    std::fs::remove_file(&probe)
+}
+
+/// Refuses an output folder that would receive a file named like one of the inputs
+/// (`report X --out DIR` where X is `DIR/summary.json`): `written` are the names the command
+/// writes into `folder`.
+pub fn refuse_folder_over_inputs(
+    folder: &Path,
+    written: &[&str],
+    inputs: &[(&str, &Path)],
+) -> Result<(), BadInput> {
+    for name in written {
+        let target = folder.join(name);
+        if let Some((role, input)) = inputs.iter().find(|(_, p)| same_file(&target, p)) {
+            return Err(BadInput(format!(
+                "--out {}: the command writes {name} there, which is the {role} {} itself; choose another output folder",
+                folder.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` are the same existing file (same device and inode; a file that does not
+/// exist is no input).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt as _;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
     }
 }

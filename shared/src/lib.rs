@@ -6,12 +6,14 @@
 //! - [`ipc`]: the only code that calls iceoryx2 builders;
 //! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
-//! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes.
+//! - [`limits`]: the physical ranges of the signals;
+//! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes, output checks.
 
 pub mod capture;
 pub mod cli;
 pub mod config;
 pub mod ipc;
+pub mod limits;
 pub mod messages;
 pub mod topics;
 pub mod vehicle;

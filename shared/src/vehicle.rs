@@ -4,7 +4,9 @@
 //! The estimator builds its quasi-nonlinear process model from this file and the simulator its
 //! truth vehicle. Loading is strict: a missing key, a wrong row or column count, a non-finite
 //! number, a non-positive mass or inertia, an inertia tensor that is not positive definite, a
-//! negative delay and any unknown key are rejected with the file, the key and the reason.
+//! negative delay, any value outside the physical limits of [`limits`] (a file over 1 MiB, a
+//! name over 256 characters, a delay over 1 s, an IMU over 5 m from the CG, …) and any unknown
+//! key are rejected with the file, the key and the limit.
 //!
 //! The model never uses the entries of A's Φ, Θ, Ψ columns beyond gravity (gravity comes from the
 //! nonlinear Eq. 9, the attitude kinematics from Eq. 12): [`Vehicle::warnings`] lists any such
@@ -32,6 +34,40 @@ pub const CONTROL_NAMES: [&str; CONTROLS] = ["ped", "lat", "lon", "col"];
 pub const DEFAULT_VEHICLE_TOML: &str = include_str!("../../vehicles/r50-hover.toml");
 /// The name under which errors refer to the built-in default vehicle.
 pub const DEFAULT_VEHICLE_ORIGIN: &str = "vehicles/r50-hover.toml (built in)";
+
+/// Physical plausibility limits of a vehicle file. They are wide (every helicopter from a 1 kg
+/// model to a heavy-lift machine fits) and exist so that a typo or a unit error (ms for s, mm
+/// for m) is refused with the key and the limit instead of reaching the filter or the simulator.
+pub mod limits {
+    /// Largest mass, kg (above the heaviest helicopters flying, about 56 t).
+    pub const MASS_KG: f64 = 60_000.0;
+    /// The flight's mass may differ from the model's by this factor either way: further off, the
+    /// identified linear model does not describe the vehicle.
+    pub const MASS_RATIO: f64 = 2.0;
+    /// Largest moment of inertia, kg·m².
+    pub const INERTIA_KGM2: f64 = 1.0e6;
+    /// Longest control delay, s: a pure delay of a second is no flight control system.
+    pub const DELAY_S: f64 = 1.0;
+    /// Farthest IMU from the CG, m.
+    pub const IMU_OFFSET_M: f64 = 5.0;
+    /// Largest magnitude of an entry of A (1/s, or m/s² per rad) or of B (per control unit): a
+    /// rate this high is a mode far faster than any IMU samples; the R-50's largest is 166.
+    pub const DERIVATIVE: f64 = 1.0e4;
+    /// Densest air, kg/m³ (sea level at −60 °C is 1.66).
+    pub const DENSITY_KGPM3: f64 = 3.0;
+    /// Fastest main rotor, rpm.
+    pub const MAIN_RPM: f64 = 10_000.0;
+    /// Most main-rotor blades.
+    pub const BLADES: u32 = 12;
+    /// Largest tail-to-main rotor speed ratio.
+    pub const TAIL_GEAR_RATIO: f64 = 20.0;
+    /// Longest `name`, characters.
+    pub const NAME_CHARS: usize = 256;
+    /// Largest trim speed component, m/s.
+    pub const TRIM_SPEED_MPS: f64 = 150.0;
+    /// Largest trim body rate, rad/s.
+    pub const TRIM_RATE_RADPS: f64 = 10.0;
+}
 
 /// Base and current mass (the paper's m and m_c, Eq. 18).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -219,14 +255,66 @@ impl Vehicle {
     }
 
     fn validate(raw: RawVehicle, file: &str) -> Result<Vehicle, ConfigError> {
+        let name_chars = raw.name.chars().count();
+        if name_chars > limits::NAME_CHARS {
+            return Err(ConfigError::invalid(
+                file,
+                "name",
+                format!(
+                    "is {name_chars} characters long; the limit is {}",
+                    limits::NAME_CHARS
+                ),
+            ));
+        }
         let mass = Mass {
-            base_kg: positive(file, "mass.base_kg", raw.mass.base_kg)?,
-            current_kg: positive(file, "mass.current_kg", raw.mass.current_kg)?,
+            base_kg: bounded(
+                file,
+                "mass.base_kg",
+                raw.mass.base_kg,
+                limits::MASS_KG,
+                "kg",
+            )?,
+            current_kg: bounded(
+                file,
+                "mass.current_kg",
+                raw.mass.current_kg,
+                limits::MASS_KG,
+                "kg",
+            )?,
         };
+        let ratio = mass.current_kg / mass.base_kg;
+        if !(1.0 / limits::MASS_RATIO..=limits::MASS_RATIO).contains(&ratio) {
+            return Err(ConfigError::invalid(
+                file,
+                "mass.current_kg",
+                format!(
+                    "is {ratio:.3} × base_kg; the flight's mass must be within {}× of the model's (the linear model does not describe a vehicle that far off)",
+                    limits::MASS_RATIO
+                ),
+            ));
+        }
         let inertia = Inertia {
-            ix: positive(file, "inertia.ix", raw.inertia.ix)?,
-            iy: positive(file, "inertia.iy", raw.inertia.iy)?,
-            iz: positive(file, "inertia.iz", raw.inertia.iz)?,
+            ix: bounded(
+                file,
+                "inertia.ix",
+                raw.inertia.ix,
+                limits::INERTIA_KGM2,
+                "kg·m²",
+            )?,
+            iy: bounded(
+                file,
+                "inertia.iy",
+                raw.inertia.iy,
+                limits::INERTIA_KGM2,
+                "kg·m²",
+            )?,
+            iz: bounded(
+                file,
+                "inertia.iz",
+                raw.inertia.iz,
+                limits::INERTIA_KGM2,
+                "kg·m²",
+            )?,
             ixz: finite(file, "inertia.ixz", raw.inertia.ixz)?,
         };
         // Eq. 11 is positive definite iff its leading minors are: Ix > 0, Iy > 0 and
@@ -242,7 +330,24 @@ impl Vehicle {
             ));
         }
         let imu_offset_m = fixed::<3>(file, "imu.offset_m", &raw.imu.offset_m)?;
-        let air_density_kgpm3 = positive(file, "air.density_kgpm3", raw.air.density_kgpm3)?;
+        let distance = imu_offset_m.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if distance > limits::IMU_OFFSET_M {
+            return Err(ConfigError::invalid(
+                file,
+                "imu.offset_m",
+                format!(
+                    "puts the IMU {distance} m from the CG; the limit is {} m",
+                    limits::IMU_OFFSET_M
+                ),
+            ));
+        }
+        let air_density_kgpm3 = bounded(
+            file,
+            "air.density_kgpm3",
+            raw.air.density_kgpm3,
+            limits::DENSITY_KGPM3,
+            "kg/m³",
+        )?;
         let trim = trim_of(file, "trim", &raw.trim)?;
         let trim_current = raw
             .trim_current
@@ -252,17 +357,23 @@ impl Vehicle {
         let rotor = match raw.rotor {
             None => None,
             Some(r) => {
-                if r.blades == 0 {
+                if !(1..=limits::BLADES).contains(&r.blades) {
                     return Err(ConfigError::invalid(
                         file,
                         "rotor.blades",
-                        "must be at least 1",
+                        format!("must be from 1 to {} (got {})", limits::BLADES, r.blades),
                     ));
                 }
                 Some(Rotor {
-                    main_rpm: positive(file, "rotor.main_rpm", r.main_rpm)?,
+                    main_rpm: bounded(file, "rotor.main_rpm", r.main_rpm, limits::MAIN_RPM, "rpm")?,
                     blades: r.blades,
-                    tail_gear_ratio: positive(file, "rotor.tail_gear_ratio", r.tail_gear_ratio)?,
+                    tail_gear_ratio: bounded(
+                        file,
+                        "rotor.tail_gear_ratio",
+                        r.tail_gear_ratio,
+                        limits::TAIL_GEAR_RATIO,
+                        "",
+                    )?,
                 })
             }
         };
@@ -274,6 +385,13 @@ impl Vehicle {
                 file,
                 format!("linear.delay_s[{i}]"),
                 format!("a delay cannot be negative (got {} s)", delay_s[i]),
+            ));
+        }
+        if let Some(i) = delay_s.iter().position(|d| *d > limits::DELAY_S) {
+            return Err(ConfigError::invalid(
+                file,
+                format!("linear.delay_s[{i}]"),
+                format!("is {} s; the limit is {} s", delay_s[i], limits::DELAY_S),
             ));
         }
         Ok(Vehicle {
@@ -334,6 +452,24 @@ fn positive(file: &str, key: &str, value: f64) -> Result<f64, ConfigError> {
     Ok(value)
 }
 
+/// A positive finite value at most `limit` (`unit` for the message).
+fn bounded(file: &str, key: &str, value: f64, limit: f64, unit: &str) -> Result<f64, ConfigError> {
+    positive(file, key, value)?;
+    if value > limit {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        return Err(ConfigError::invalid(
+            file,
+            key,
+            format!("is {value}{unit}; the limit is {limit}{unit}"),
+        ));
+    }
+    Ok(value)
+}
+
 fn fixed<const N: usize>(file: &str, key: &str, values: &[f64]) -> Result<[f64; N], ConfigError> {
     let out: [f64; N] = values.try_into().map_err(|_| {
         ConfigError::invalid(
@@ -374,14 +510,46 @@ fn matrix<const C: usize>(
                 "must be a finite number",
             ));
         }
+        if let Some(j) = row.iter().position(|v| v.abs() > limits::DERIVATIVE) {
+            return Err(ConfigError::invalid(
+                file,
+                format!("{key}[{i}][{j}]"),
+                format!(
+                    "is {}; a derivative may be at most {:e} in magnitude",
+                    row[j],
+                    limits::DERIVATIVE
+                ),
+            ));
+        }
         out[i].copy_from_slice(row);
     }
     Ok(out)
 }
 
 fn trim_of(file: &str, key: &str, raw: &RawTrim) -> Result<Trim, ConfigError> {
+    let state = fixed::<STATES>(file, &format!("{key}.state"), &raw.state)?;
+    // [U V W] m/s, [P Q R] rad/s, [Φ Θ] within ±90°, Ψ within ±360°, flap and bar angles
+    // within ±90°.
+    let half_pi = core::f64::consts::FRAC_PI_2;
+    let limit_of = |i: usize| match i {
+        0..=2 => (limits::TRIM_SPEED_MPS, "m/s"),
+        3..=5 => (limits::TRIM_RATE_RADPS, "rad/s"),
+        8 => (2.0 * core::f64::consts::PI, "rad"),
+        _ => (half_pi, "rad"),
+    };
+    if let Some(i) = (0..STATES).find(|&i| state[i].abs() > limit_of(i).0) {
+        let (limit, unit) = limit_of(i);
+        return Err(ConfigError::invalid(
+            file,
+            format!("{key}.state[{i}]"),
+            format!(
+                "{} = {} {unit}; the limit is ±{limit} {unit}",
+                STATE_NAMES[i], state[i]
+            ),
+        ));
+    }
     Ok(Trim {
-        state: fixed::<STATES>(file, &format!("{key}.state"), &raw.state)?,
+        state,
         controls: fixed::<CONTROLS>(file, &format!("{key}.controls"), &raw.controls)?,
     })
 }
@@ -397,5 +565,115 @@ mod tests {
         assert!(v.warnings().is_empty(), "{:?}", v.warnings());
         let rotor = v.rotor.unwrap();
         assert!((rotor.main_hz() - 14.1667).abs() < 1e-3);
+    }
+
+    /// The default file with the first `from` replaced by `to`; the edit must take.
+    fn edited(from: &str, to: &str) -> Result<Vehicle, ConfigError> {
+        assert!(
+            DEFAULT_VEHICLE_TOML.contains(from),
+            "no `{from}` in the file"
+        );
+        Vehicle::from_toml_str(&DEFAULT_VEHICLE_TOML.replacen(from, to, 1), "v.toml")
+    }
+
+    #[test]
+    fn implausible_values_are_refused_naming_the_key_and_the_limit() {
+        let long_name = format!("name = \"{}\"", "x".repeat(257));
+        let cases: [(&str, &str, &str, &str); 13] = [
+            (
+                "delay_s = [0.0, 0.0, 0.0, 0.0]",
+                "delay_s = [0.0, 1e9, 0.0, 0.0]",
+                "linear.delay_s[1]",
+                "limit is 1 s",
+            ),
+            (
+                "base_kg = 50.0",
+                "base_kg = 5e6",
+                "mass.base_kg",
+                "limit is 60000 kg",
+            ),
+            (
+                "current_kg = 50.0",
+                "current_kg = 150.0",
+                "mass.current_kg",
+                "within 2×",
+            ),
+            (
+                "ix = 3.7",
+                "ix = 1e9",
+                "inertia.ix",
+                "limit is 1000000 kg·m²",
+            ),
+            (
+                "offset_m = [0.0, 0.0, 0.0]",
+                "offset_m = [4.0, 4.0, 0.0]",
+                "imu.offset_m",
+                "limit is 5 m",
+            ),
+            (
+                "density_kgpm3 = 1.225",
+                "density_kgpm3 = 1225",
+                "air.density_kgpm3",
+                "limit is 3 kg/m³",
+            ),
+            (
+                "main_rpm = 850.0",
+                "main_rpm = 85000.0",
+                "rotor.main_rpm",
+                "limit is 10000 rpm",
+            ),
+            ("blades = 2", "blades = 200", "rotor.blades", "from 1 to 12"),
+            (
+                "tail_gear_ratio = 5.5",
+                "tail_gear_ratio = 55",
+                "rotor.tail_gear_ratio",
+                "limit is 20",
+            ),
+            (
+                "[-0.05046, 0, 0, 0, 0, 0, 0, -9.80665,",
+                "[-0.05046, 0, 0, 0, 0, 0, 0, -9.80665e9,",
+                "linear.a[0][7]",
+                "at most 1e4",
+            ),
+            (
+                "[33.07, 0, 0, -3.329]",
+                "[33.07e4, 0, 0, -3.329]",
+                "linear.b[5][0]",
+                "at most 1e4",
+            ),
+            (
+                "state = [0, 0, 0, 0, 0, 0, 0, 0, 0,",
+                "state = [0, 0, 0, 0, 0, 0, 0, 3.5, 0,",
+                "trim.state[7]",
+                "±1.57",
+            ),
+            (
+                "name = \"Yamaha R-50 hover (Mettler, Tischler & Kanade identified model)\"",
+                &long_name,
+                "name",
+                "limit is 256",
+            ),
+        ];
+        for (from, to, key, limit) in cases {
+            let err = edited(from, to).expect_err(to);
+            assert_eq!(err.key(), Some(key), "{to}: {err}");
+            let text = err.to_string();
+            assert!(text.starts_with("v.toml: key"), "{text}");
+            assert!(
+                text.contains(limit),
+                "{to}: the message must give the limit `{limit}`: {text}"
+            );
+        }
+    }
+
+    #[test]
+    fn values_at_the_limits_are_accepted() {
+        edited(
+            "delay_s = [0.0, 0.0, 0.0, 0.0]",
+            "delay_s = [1.0, 0.5, 0.0, 0.02]",
+        )
+        .unwrap();
+        edited("offset_m = [0.0, 0.0, 0.0]", "offset_m = [3.0, 0.0, -4.0]").unwrap();
+        edited("current_kg = 50.0", "current_kg = 100.0").unwrap();
     }
 }

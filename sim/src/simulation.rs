@@ -24,7 +24,7 @@ use heliwind_shared::messages::{
     Air, Anemometer, Controls, Imu, Ins, Message, RotorSpeed, TruthState, TruthWind,
 };
 use heliwind_shared::topics;
-use heliwind_shared::vehicle::{CONTROLS, STATES, Vehicle};
+use heliwind_shared::vehicle::{CONTROLS, STATES, Vehicle, limits as vehicle_limits};
 
 use crate::control::{FlightMode, HoverController, LqrWeights, Reference, Stick};
 use crate::dryden::DrydenParams;
@@ -409,6 +409,21 @@ impl Simulation {
         };
         controller.start_at(&x, &reference, &trim_controls);
 
+        // The command history holds the longest delay: a vehicle built in code (not loaded, so
+        // not validated) with a delay of 1e9 s must be refused, not sized into terabytes.
+        if let Some(tau) = vehicle
+            .delay_s
+            .iter()
+            .find(|d| !(0.0..=vehicle_limits::DELAY_S).contains(*d))
+        {
+            return Err(SimError::Vehicle {
+                vehicle: vehicle.name.clone(),
+                reason: format!(
+                    "control delay {tau} s is outside 0 to {} s",
+                    vehicle_limits::DELAY_S
+                ),
+            });
+        }
         let mut delay_ns = [0u64; CONTROLS];
         for (d, tau) in delay_ns.iter_mut().zip(vehicle.delay_s) {
             *d = ((tau * 1e9 / STEP_NS as f64).round() as u64) * STEP_NS;

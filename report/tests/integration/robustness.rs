@@ -100,3 +100,45 @@ fn a_six_minute_log_is_analysed_in_a_few_seconds() {
     // Generous: shared CI cores. Measured about 0.15 s (debug build, this crate at opt-level 3).
     assert!(elapsed.as_secs_f64() < 10.0, "{elapsed:?}");
 }
+
+#[test]
+fn estimates_and_references_outside_the_physical_range_are_skipped_counted_and_never_nan() {
+    let truth = turbulent_wind(400.0, 44, wind_from(10.0, 200.0), [0.5; 3], 1.0);
+    let mut c = capture(&truth, Some(&truth), 0.0);
+    // A diverged filter for a moment, and a reference sensor spike: values whose squares
+    // overflow, and one merely far beyond any flyable wind.
+    let mut spoiled = 0;
+    let mut spiked = 0;
+    for (i, r) in c.records.iter_mut().enumerate() {
+        match &mut r.message {
+            heliwind_shared::capture::AnyMessage::WindEstimate(e) if e.seq % 997 == 3 => {
+                e.wind_ned_mps[0] = if spoiled % 2 == 0 { 1e300 } else { -500.0 };
+                e.wind_ned_std_mps[2] = -1.0;
+                spoiled += 1;
+            }
+            heliwind_shared::capture::AnyMessage::TruthWind(t) if i % 1001 == 0 => {
+                t.wind_ned_mps[1] = 1e200;
+                spiked += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(spoiled > 10 && spiked > 5);
+    let s = analyse(&c, ReferenceChoice::Auto).unwrap();
+    assert_eq!(s.log.estimate.out_of_range_skipped, spoiled);
+    let reference = s.reference.as_ref().unwrap();
+    assert_eq!(reference.series.out_of_range_skipped, spiked);
+    assert!(
+        s.notes.iter().any(|n| n.contains("beyond ±80 m/s")),
+        "{:?}",
+        s.notes
+    );
+    let p = s.primary().unwrap();
+    assert!(p.evaluated);
+    let speed = p.speed_error_kt.unwrap();
+    assert!(speed.rms.is_finite() && speed.rms < 0.2, "{p:?}");
+    let i = s.instantaneous.as_ref().unwrap();
+    for v in i.ned_rms_error_mps.iter().chain(&i.ned_mean_error_mps) {
+        assert!(v.is_finite(), "{i:?}");
+    }
+}

@@ -138,3 +138,41 @@ fn an_empty_or_tiny_imu_record_is_an_error_naming_the_topic() {
     let e = survey(&imu).unwrap_err();
     assert!(e.to_string().contains("/sensors/imu"), "{e}");
 }
+
+#[test]
+fn samples_outside_the_physical_ranges_are_skipped_and_the_lines_still_found() {
+    let mut imu = vibrating_imu(60.0, 73, F1, true);
+    // A broken sensor now and then: a gyro reading of 1e30 rad/s, an accelerometer of 1e4 m/s².
+    let mut spoiled = 0;
+    for (k, m) in imu.iter_mut().enumerate() {
+        if k % 1500 == 11 {
+            m.gyro_radps[1] = 1e30;
+            spoiled += 1;
+        } else if k % 1500 == 700 {
+            m.accel_mps2[2] = -1e4;
+            spoiled += 1;
+        }
+    }
+    let s = survey(&imu).unwrap();
+    assert_eq!(s.out_of_range_skipped, spoiled);
+    assert!(
+        s.notes
+            .iter()
+            .any(|n| n.contains("outside the physical ranges")),
+        "{:?}",
+        s.notes
+    );
+    let recommended: Vec<f64> = s.notches.iter().map(|n| n.centre_hz).collect();
+    assert_eq!(recommended.len(), 2, "{:#?}", s.peaks);
+    assert!((recommended[0] - F1).abs() < 0.2, "{recommended:?}");
+    for p in &s.peaks {
+        assert!(p.prominence_db.is_finite(), "{p:?}");
+    }
+    // Nothing in range at all: an error naming the topic and the ranges, not a NaN spectrum.
+    for m in &mut imu {
+        m.gyro_radps[0] = 50.0;
+    }
+    let e = survey(&imu).unwrap_err();
+    assert!(e.to_string().contains("/sensors/imu"), "{e}");
+    assert!(e.to_string().contains("gyro ±10 rad/s"), "{e}");
+}

@@ -8,7 +8,9 @@ use clap::Parser;
 use heliwind_logger::recover::recover;
 use heliwind_logger::writer::{LogPolicy, LogWriter};
 use heliwind_shared::capture::AnyMessage;
-use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
+use heliwind_shared::cli::{
+    ServiceArgs, check_output_file, init_telemetry, main_with, refuse_output_over_inputs,
+};
 use heliwind_shared::ipc::{
     self, Context, Flow, HealthCounters, HealthReporter, IpcError, Subscriber, Wake, mono_ns,
 };
@@ -79,6 +81,8 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     if let Some(broken) = &args.recover {
+        refuse_output_over_inputs(&args.out, &[("file to recover", broken)])?;
+        check_output_file(&args.out)?;
         let r = recover(broken, &args.out)?;
         println!(
             "recovered {} messages into {}",

@@ -39,6 +39,18 @@ mod tests {
     use heliwind_shared::messages::Imu;
 
     #[test]
+    fn a_file_that_is_not_mcap_is_refused_and_nothing_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("notes.txt");
+        std::fs::write(&path, "not a log\n").unwrap();
+        let out = dir.path().join("fixed.mcap");
+        let err = recover(&path, &out).unwrap_err();
+        assert!(matches!(err, CaptureError::NotMcap { .. }), "{err:?}");
+        assert!(err.to_string().contains("notes.txt"), "{err}");
+        assert!(!out.exists());
+    }
+
+    #[test]
     fn a_log_cut_after_a_flush_recovers_everything_flushed() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("cut.mcap");

@@ -301,20 +301,20 @@ mod tests {
     }
 
     #[test]
-    fn a_write_error_stops_logging_without_panicking() {
+    fn a_full_disk_stops_logging_saying_no_space_left_with_the_path() {
         // /dev/full accepts the open and fails every write with ENOSPC: a full disk.
         let full = Path::new("/dev/full");
-        if !full.exists() {
-            return;
-        }
-        let Ok(mut w) = LogWriter::create(full, LogPolicy::default(), 0) else {
-            return; // creating already failed with a clear error: also acceptable
-        };
+        assert!(full.exists(), "the test needs /dev/full (Linux)");
+        let mut w = LogWriter::create(full, LogPolicy::default(), 0).unwrap();
         for i in 0..20_000 {
             w.log("/sensors/imu", &imu(i), i);
             w.maybe_flush(i * 1_000_000);
         }
-        assert!(w.stopped().is_some(), "a full disk must stop logging");
+        let reason = w.stopped().expect("a full disk must stop logging");
+        assert!(
+            reason.starts_with("/dev/full: cannot write: No space left on device"),
+            "{reason}"
+        );
         assert!(w.counters().dropped > 0);
     }
 }

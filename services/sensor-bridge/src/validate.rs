@@ -7,6 +7,7 @@
 use std::collections::BTreeMap;
 
 use heliwind_shared::capture::AnyMessage;
+use heliwind_shared::limits;
 
 /// Why a sample was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -53,12 +54,12 @@ pub struct Limits {
 impl Default for Limits {
     fn default() -> Self {
         Limits {
-            gyro_radps: 10.0,
-            accel_mps2: 160.0,
-            velocity_mps: 150.0,
-            airspeed_mps: 150.0,
-            control: 1e3,
-            wind_mps: 80.0,
+            gyro_radps: limits::GYRO_RADPS,
+            accel_mps2: limits::ACCEL_MPS2,
+            velocity_mps: limits::VELOCITY_MPS,
+            airspeed_mps: limits::AIRSPEED_MPS,
+            control: limits::CONTROL,
+            wind_mps: limits::WIND_MPS,
         }
     }
 }

@@ -19,3 +19,5 @@ mod model_consistency;
 mod paper_hover;
 /// Sensor physics: lever-arm specific force, rotor vibration lines, noise.
 mod sensors;
+/// A vehicle built in code with a delay beyond 1 s is refused, not sized into memory.
+mod vehicle_limits;

@@ -1,0 +1,355 @@
+//! Inputs and outputs of the commands (issue 11, section 4): an output that is an input of the
+//! same command, an output folder that is missing or read-only, implausible vehicle files, bad
+//! pipeline configurations and files that are not MCAP. Every rejection is exit status 2 with a
+//! message naming what is wrong, and happens before any service starts.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use heliwind_tests::{bin, project_root};
+
+fn data(name: &str) -> PathBuf {
+    project_root().join("tests/data").join(name)
+}
+
+/// Runs `program ARGS`, bounded; returns (status code, stderr).
+fn run(program: &str, args: &[&Path]) -> (Option<i32>, String) {
+    let err = tempfile::NamedTempFile::new().unwrap();
+    let mut child = Command::new(bin(program))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err.reopen().unwrap())
+        .spawn()
+        .unwrap();
+    let timeout = Duration::from_secs(120);
+    let deadline = Instant::now() + timeout;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s.code();
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{program} {args:?} did not finish within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    (status, std::fs::read_to_string(err.path()).unwrap())
+}
+
+/// `program ARGS` must exit 2 with a message holding every one of `needles`.
+fn refused(program: &str, args: &[&Path], needles: &[&str]) -> String {
+    let (status, stderr) = run(program, args);
+    assert_eq!(status, Some(2), "{program} {args:?}: {stderr}");
+    for needle in needles {
+        assert!(
+            stderr.contains(needle),
+            "{program} {args:?}: the message must name `{needle}`: {stderr}"
+        );
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+fn p(s: &str) -> &Path {
+    Path::new(s)
+}
+
+/// A copy of the committed capture in `dir`.
+fn capture_copy(dir: &Path, name: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::copy(data("paper-closed-30s.mcap"), &path).unwrap();
+    path
+}
+
+#[test]
+fn an_output_that_is_an_input_of_the_same_command_is_refused_and_the_input_survives() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = capture_copy(dir.path(), "flight.mcap");
+    let before = std::fs::read(&capture).unwrap();
+    let vehicle = dir.path().join("vehicle.toml");
+    std::fs::copy(data("r50-60kg.toml"), &vehicle).unwrap();
+    let vehicle_before = std::fs::read(&vehicle).unwrap();
+    let link = dir.path().join("link.mcap");
+    std::os::unix::fs::symlink(&capture, &link).unwrap();
+    let hard = dir.path().join("hard.mcap");
+    std::fs::hard_link(&capture, &hard).unwrap();
+    let relative = dir.path().join(".").join("flight.mcap");
+
+    let replay = |out: &Path| {
+        refused(
+            "heliwind",
+            &[p("replay"), &capture, p("--max"), p("--out"), out],
+            &["is the capture", "flight.mcap"],
+        )
+    };
+    replay(&capture);
+    replay(&link);
+    replay(&hard);
+    replay(&relative);
+    refused(
+        "heliwind",
+        &[
+            p("replay"),
+            &capture,
+            p("--vehicle"),
+            &vehicle,
+            p("--out"),
+            &vehicle,
+        ],
+        &["is the vehicle file", "vehicle.toml"],
+    );
+    refused(
+        "heliwind",
+        &[
+            p("sim"),
+            p("calm"),
+            p("--vehicle"),
+            &vehicle,
+            p("--out"),
+            &vehicle,
+        ],
+        &["is the vehicle file"],
+    );
+    refused(
+        "heliwind",
+        &[p("report"), &capture, p("--out"), &capture],
+        &["is the log", "flight.mcap"],
+    );
+    refused(
+        "heliwind",
+        &[p("vibe"), &capture, p("--out"), &capture],
+        &["is the capture", "flight.mcap"],
+    );
+    // A folder output that would write one of its files over the input.
+    let named_like_output = capture_copy(dir.path(), "vibe.json");
+    refused(
+        "heliwind",
+        &[p("vibe"), &named_like_output, p("--out"), dir.path()],
+        &["writes vibe.json", "is the capture"],
+    );
+    refused(
+        "heliwind-logger",
+        &[p("--recover"), &capture, p("--out"), &link],
+        &["is the file to recover", "flight.mcap"],
+    );
+    assert_eq!(
+        std::fs::read(&capture).unwrap(),
+        before,
+        "the capture was changed"
+    );
+    assert_eq!(
+        std::fs::read(&vehicle).unwrap(),
+        vehicle_before,
+        "the vehicle file was changed"
+    );
+}
+
+#[test]
+fn an_output_into_a_missing_or_read_only_folder_is_refused_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = capture_copy(dir.path(), "flight.mcap");
+    let missing = dir.path().join("no-such-folder/log.mcap");
+    refused(
+        "heliwind",
+        &[p("replay"), &capture, p("--max"), p("--out"), &missing],
+        &["no-such-folder", "does not exist"],
+    );
+    refused(
+        "heliwind",
+        &[p("sim"), p("calm"), p("--out"), &missing],
+        &["no-such-folder", "does not exist"],
+    );
+    refused(
+        "heliwind-logger",
+        &[p("--recover"), &capture, p("--out"), &missing],
+        &["no-such-folder", "does not exist"],
+    );
+    // procfs takes no new files, for root too: a folder that cannot be written.
+    for args in [
+        vec![
+            p("replay"),
+            &capture,
+            p("--max"),
+            p("--out"),
+            p("/proc/heliwind-log.mcap"),
+        ],
+        vec![
+            p("sim"),
+            p("calm"),
+            p("--out"),
+            p("/proc/heliwind-capture.mcap"),
+        ],
+        vec![
+            p("report"),
+            &capture,
+            p("--out"),
+            p("/proc/heliwind-report"),
+        ],
+        vec![p("vibe"), &capture, p("--out"), p("/proc/heliwind-vibe")],
+        vec![p("demo"), p("--out"), p("/proc/heliwind-demo")],
+    ] {
+        refused("heliwind", &args, &["--out /proc/heliwind-"]);
+    }
+    // Permissions, where they bind (not for root).
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        use std::os::unix::fs::PermissionsExt as _;
+        let ro = dir.path().join("read-only");
+        std::fs::create_dir(&ro).unwrap();
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+        refused(
+            "heliwind",
+            &[
+                p("replay"),
+                &capture,
+                p("--max"),
+                p("--out"),
+                &ro.join("log.mcap"),
+            ],
+            &["read-only", "not writable"],
+        );
+    }
+    assert!(!dir.path().join("no-such-folder").exists());
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_by_recover_and_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_mcap = dir.path().join("vehicle-not-a-log.mcap");
+    std::fs::copy(data("r50-60kg.toml"), &not_mcap).unwrap();
+    let out = dir.path().join("fixed.mcap");
+    refused(
+        "heliwind-logger",
+        &[p("--recover"), &not_mcap, p("--out"), &out],
+        &["vehicle-not-a-log.mcap", "not an MCAP file"],
+    );
+    assert!(
+        !out.exists(),
+        "nothing is written for a file that is not MCAP"
+    );
+    refused(
+        "heliwind",
+        &[p("replay"), &not_mcap, p("--max"), p("--out"), &out],
+        &["vehicle-not-a-log.mcap", "not an MCAP file"],
+    );
+}
+
+#[test]
+fn an_implausible_vehicle_file_is_refused_naming_the_key_and_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(data("r50-60kg.toml")).unwrap();
+    let out = dir.path().join("capture.mcap");
+    for (from, to, needles) in [
+        // Once a 4 TB allocation that aborted the simulator.
+        (
+            "delay_s = [0.0, 0.0, 0.0, 0.0]",
+            "delay_s = [0.0, 0.0, 1e9, 0.0]",
+            ["linear.delay_s[2]", "the limit is 1 s"],
+        ),
+        (
+            "offset_m = [0.0, 0.0, 0.0]",
+            "offset_m = [0.0, 0.0, 50.0]",
+            ["imu.offset_m", "the limit is 5 m"],
+        ),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let vehicle = dir.path().join("implausible.toml");
+        std::fs::write(&vehicle, good.replacen(from, to, 1)).unwrap();
+        let mut wanted = vec!["implausible.toml"];
+        wanted.extend(needles);
+        refused(
+            "heliwind",
+            &[
+                p("sim"),
+                p("calm"),
+                p("--vehicle"),
+                &vehicle,
+                p("--out"),
+                &out,
+            ],
+            &wanted,
+        );
+        let capture = data("paper-closed-30s.mcap");
+        refused(
+            "heliwind",
+            &[
+                p("replay"),
+                &capture,
+                p("--vehicle"),
+                &vehicle,
+                p("--max"),
+                p("--out"),
+                &out,
+            ],
+            &wanted,
+        );
+    }
+    let huge = dir.path().join("huge.toml");
+    std::fs::write(&huge, format!("{good}\n{}", "# padding\n".repeat(120_000))).unwrap();
+    refused(
+        "heliwind",
+        &[p("sim"), p("calm"), p("--vehicle"), &huge, p("--out"), &out],
+        &["huge.toml", "at most 1048576 bytes"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_bad_pipeline_configuration_is_refused_naming_the_users_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = data("paper-closed-30s.mcap");
+    let out = dir.path().join("log.mcap");
+    let config = dir.path().join("my-pipeline.toml");
+    let replay = |needles: &[&str]| {
+        refused(
+            "heliwind",
+            &[
+                p("replay"),
+                &capture,
+                p("--config"),
+                &config,
+                p("--max"),
+                p("--out"),
+                &out,
+            ],
+            needles,
+        )
+    };
+    // A syntax error: line and column in the user's file.
+    std::fs::write(&config, "[wind-stats]\n\n[estimator]\nukf = = 3\n").unwrap();
+    replay(&["my-pipeline.toml:4:7", "TOML syntax error"]);
+    // A value a service refuses: the user's file and the full key, never the service's copy.
+    std::fs::write(&config, "[wind-stats]\nno_such_key = 1\n").unwrap();
+    let stderr = replay(&["my-pipeline.toml: key `wind-stats.no_such_key`"]);
+    assert!(
+        !stderr.contains("wind-stats.toml"),
+        "names a temporary copy: {stderr}"
+    );
+    // A missing file: exit 2, the OS error said once.
+    let missing = dir.path().join("absent.toml");
+    let stderr = refused(
+        "heliwind",
+        &[
+            p("replay"),
+            &capture,
+            p("--config"),
+            &missing,
+            p("--max"),
+            p("--out"),
+            &out,
+        ],
+        &["absent.toml", "No such file or directory"],
+    );
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}
