@@ -201,6 +201,11 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     ]);
     refuse_output_over_inputs(&out, &inputs)?;
     check_output_file(&out)?;
+    // A vehicle file outside the physical limits is bad input (exit 2) before any service
+    // starts, not a service that exits early in the middle of the replay.
+    if let Some(vehicle) = &a.vehicle {
+        Vehicle::load(vehicle)?;
+    }
     let plan = ReplayPlan {
         capture: a.capture,
         vehicle: a.vehicle,

@@ -199,7 +199,8 @@ fn drifting_unknown_lines_are_followed() {
         .find(|s| s.flags & notch_status::SEARCHING == 0)
         .unwrap();
     assert!((located.t_ns - t0) as f64 * 1e-9 < 5.0);
-    // The 1/rev line moves over ±5 % of 11.3 Hz: its notch follows it.
+    // The 1/rev line moves over ±5 % of 11.3 Hz: its notch (the one nearest 11.3 Hz; the
+    // tracker may also hold weaker lines of the flight elsewhere in the band) follows it.
     let lowest: Vec<f64> = statuses
         .iter()
         .filter(|s| s.lines > 0)
@@ -208,7 +209,8 @@ fn drifting_unknown_lines_are_followed() {
                 .iter()
                 .copied()
                 .filter(|f| *f > 0.0)
-                .fold(f64::INFINITY, f64::min)
+                .min_by(|a, b| (a - 11.3).abs().total_cmp(&(b - 11.3).abs()))
+                .unwrap_or(f64::NAN)
         })
         .collect();
     let lo = lowest.iter().copied().fold(f64::INFINITY, f64::min);

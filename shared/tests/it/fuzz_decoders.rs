@@ -22,8 +22,8 @@ use std::path::PathBuf;
 use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter, read_capture_bytes};
 use heliwind_shared::config::{ConfigError, parse_document};
 use heliwind_shared::messages::{
-    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, Progress, RotorSpeed,
-    TruthState, TruthWind, WindEstimate, WindReport,
+    Air, Anemometer, Controls, EstimatorState, Health, Imu, Ins, Message, NotchStatus, Progress,
+    RotorSpeed, TruthState, TruthWind, WindEstimate, WindReport,
 };
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
@@ -175,6 +175,7 @@ fn cut_seeds() -> (Vec<u8>, String) {
         default_json::<WindReport>(),
         default_json::<Health>(),
         default_json::<Progress>(),
+        default_json::<NotchStatus>(),
     ];
     let mut lines = String::new();
     for schema in schemas() {

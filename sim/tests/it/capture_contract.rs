@@ -68,8 +68,10 @@ fn check(name: &str, duration_s: f64) {
     assert!(capture.ignored.is_empty(), "{name}: {:?}", capture.ignored);
 
     let counts = capture.counts();
+    // A scenario whose rotor speed is not measured publishes no `/sensors/rotor`.
     let expected: BTreeMap<String, usize> = RATES
         .iter()
+        .filter(|(t, _)| *t != "/sensors/rotor" || scenario.rates.rotor_hz > 0.0)
         .map(|(t, hz)| (t.to_string(), (hz * duration_s).round() as usize))
         .collect();
     assert_eq!(

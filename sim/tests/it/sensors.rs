@@ -218,7 +218,9 @@ fn the_rotor_drift_scenario_moves_its_lines_five_percent() {
             _ => None,
         })
         .collect();
-    // A quarter period in (10 s) the rotor is 5 % fast, three quarters in (30 s) 5 % slow.
+    // The drift runs on the flight's clock, which starts `settle_s` (20 s) before the recording:
+    // 10 s into the recording is three quarters of a period (5 % slow), 30 s is a quarter past
+    // the next period (5 % fast).
     let segment = |t: f64| -> Vec<f64> {
         az.iter()
             .filter(|(ts, _)| (ts - t).abs() < 2.0)
@@ -226,7 +228,8 @@ fn the_rotor_drift_scenario_moves_its_lines_five_percent() {
             .collect()
     };
     let main_hz = heliwind_sim::UNKNOWN_ROTOR_RPM / 60.0;
-    for (t, factor) in [(10.0, 1.05), (30.0, 0.95)] {
+    for (t, factor) in [(10.0, 0.95), (30.0, 1.05)] {
+        assert!((s.rotor.speed_factor(t + s.settle_s) - factor).abs() < 1e-9);
         let psd = welch(&segment(t), 512, 1.0 / 200.0);
         let (w_peak, _) = psd
             .iter()
