@@ -466,11 +466,12 @@ proptest! {
         let (decoded, peak) = peak_allocation(|| AnyMessage::decode(schema, &bytes));
         prop_assert!(peak <= 64 * bytes.len() + (64 << 10), "{peak} bytes for {}", bytes.len());
         let decoded = decoded.unwrap();
-        // `seq`, `ingest_ns` and a report's `flags` may be absent (`#[serde(default)]`); any
-        // other missing field is named.
+        // `seq`, `ingest_ns`, a report's `flags` and the health's `status` may be absent
+        // (`#[serde(default)]`); any other missing field is named.
         let optional = key == "seq"
             || key == "ingest_ns"
-            || (*schema == WindReport::SCHEMA_NAME && key == "flags");
+            || (*schema == WindReport::SCHEMA_NAME && key == "flags")
+            || (*schema == Health::SCHEMA_NAME && key == "status");
         if action == 0 && mutations.is_empty() && !optional {
             let err = decoded.expect_err("a message lacking a field must be rejected");
             prop_assert!(err.to_string().contains(&key), "{err} does not name `{key}`");
