@@ -84,7 +84,7 @@ use heliwind_shared::vehicle::Rotor;
 use crate::config::{
     ConfigError, FollowSpec, MAX_RATE_WINDOW, MAX_TRACKED_LINES, NotchConfig, Source, Width,
 };
-use crate::tracker::Tracker;
+use crate::tracker::{Line, Tracker};
 
 /// Channels per sample: gyro x y z (rad/s), then accelerometer x y z (m/s²).
 pub const CHANNELS: usize = 6;
@@ -1142,25 +1142,31 @@ impl NotchFilter {
         }
     }
 
-    /// A confirmed line farther than the tolerance (and one FFT bin) from every notch in use.
+    /// A confirmed line farther than the tolerance (and one FFT bin) from every notch in use, and
+    /// at least as strong as the weakest line that does sit on a notch (any far line when none
+    /// does). A wrong rotor speed moves every line off its notch; a weak line of the flight
+    /// itself beside correctly placed notches is not a mismatch of the vehicle's `[rotor]`.
     fn measure_mismatch(&self) -> bool {
         let Some(tracker) = &self.tracker else {
             return false;
         };
         let spec = tracker.spec();
         let bin_hz = self.design_rate_hz / spec.fft_size as f64;
-        tracker
-            .lines()
-            .iter()
-            .filter(|l| l.used && l.confirmed)
-            .any(|l| {
-                let tolerance = (spec.cross_check_tolerance * l.frequency_hz).max(bin_hz);
-                !self
-                    .sections
-                    .iter()
-                    .filter_map(Section::notch_centre_hz)
-                    .any(|c| (c - l.frequency_hz).abs() <= tolerance)
-            })
+        let on_a_notch = |l: &Line| {
+            let tolerance = (spec.cross_check_tolerance * l.frequency_hz).max(bin_hz);
+            self.sections
+                .iter()
+                .filter_map(Section::notch_centre_hz)
+                .any(|c| (c - l.frequency_hz).abs() <= tolerance)
+        };
+        let confirmed = || tracker.lines().iter().filter(|l| l.used && l.confirmed);
+        let weakest_on_a_notch = confirmed()
+            .filter(|l| on_a_notch(l))
+            .map(|l| l.strength)
+            .fold(f64::INFINITY, f64::min);
+        confirmed().any(|l| {
+            !on_a_notch(l) && (weakest_on_a_notch.is_infinite() || l.strength >= weakest_on_a_notch)
+        })
     }
 
     fn flags(&self) -> u32 {
