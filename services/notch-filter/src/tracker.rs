@@ -67,7 +67,7 @@ pub struct Line {
     hits: u32,
     /// Spectrum index that saw it last.
     last_seen: u64,
-    /// S[k]/median(S) of the latest sighting.
+    /// `S[k]/median(S)` of the latest sighting.
     pub strength: f64,
 }
 
