@@ -174,6 +174,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     };
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
+    pipeline::require_nothing_lost(&outcome)?;
     let report =
         heliwind_report::run_report(&log, &report_dir, heliwind_report::ReferenceChoice::Auto)
             .with_context(|| format!("reporting on {}", log.display()))?;
@@ -220,6 +221,7 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     };
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
+    pipeline::require_nothing_lost(&outcome)?;
     Ok(())
 }
 pub fn sim(a: SimArgs) -> anyhow::Result<()> {

@@ -396,6 +396,77 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     })
 }
 
+impl ReplayOutcome {
+    /// What the replay lost (see [`losses`]); empty: nothing was lost.
+    pub fn losses(&self) -> Vec<String> {
+        let mut last_health: BTreeMap<String, Health> = BTreeMap::new();
+        for r in &self.log.records {
+            if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
+                last_health.insert(r.topic.clone(), h);
+            }
+        }
+        losses(&self.bridge, &self.log.counts(), &last_health)
+    }
+}
+
+/// What a replay lost, one line each, from sensor-bridge's summary, the log's messages per
+/// topic and each service's last health: samples the bridge did not publish or a consumer it
+/// gave up on, inputs the log does not hold as often as they were published, IMU samples the
+/// notch filter did not pass on, and any service's `dropped`.
+pub fn losses(
+    bridge: &serde_json::Value,
+    logged: &BTreeMap<String, usize>,
+    last_health: &BTreeMap<String, Health>,
+) -> Vec<String> {
+    let mut lost = Vec::new();
+    if bridge["complete"].as_bool() != Some(true) {
+        lost.push(format!(
+            "sensor-bridge did not complete the capture (published {} samples, gave up on {})",
+            bridge["published_total"], bridge["stalled"]
+        ));
+    }
+    let logged = |topic: &str| logged.get(topic).copied().unwrap_or(0) as u64;
+    let published = bridge["published"].as_object();
+    for (topic, n) in published.into_iter().flatten() {
+        let n = n.as_u64().unwrap_or(0);
+        if logged(topic) != n {
+            lost.push(format!(
+                "{topic}: {n} published, {} in the log",
+                logged(topic)
+            ));
+        }
+    }
+    let imu = published
+        .and_then(|p| p.get(topics::SENSORS_IMU.name()))
+        .and_then(|n| n.as_u64())
+        .unwrap_or(0);
+    let filtered = logged(topics::FILTERED_IMU.name());
+    if filtered != imu {
+        lost.push(format!(
+            "{}: {filtered} in the log for {imu} IMU samples published",
+            topics::FILTERED_IMU.name()
+        ));
+    }
+    for (topic, h) in last_health {
+        if h.dropped > 0 {
+            lost.push(format!("{topic}: dropped {}", h.dropped));
+        }
+    }
+    lost
+}
+
+/// The error of a replay that lost data: after the summary, so that the counts are on screen.
+pub fn require_nothing_lost(outcome: &ReplayOutcome) -> anyhow::Result<()> {
+    let lost = outcome.losses();
+    if lost.is_empty() {
+        return Ok(());
+    }
+    for line in &lost {
+        eprintln!("DATA LOST: {line}");
+    }
+    bail!("the replay lost data ({} findings above)", lost.len())
+}
+
 /// Prints the replay summary: messages per topic, drops, rejections, latency.
 pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     let log = &outcome.log;

@@ -120,6 +120,11 @@ macro_rules! any_message {
                 match self { $(AnyMessage::$variant(m) => m.t_ns()),* }
             }
 
+            /// The message's `seq` (its publisher's counter).
+            pub fn seq(&self) -> u64 {
+                match self { $(AnyMessage::$variant(m) => m.seq()),* }
+            }
+
             /// The message's schema name.
             pub fn schema(&self) -> &'static str {
                 match self { $(AnyMessage::$variant(_) => <$variant as Message>::SCHEMA_NAME),* }

@@ -53,6 +53,9 @@ type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
+/// The listener that wakes an [`event_loop`] for a topic.
+pub type WakeListener = Listener<ipc::Service>;
+
 /// The default namespace of a pipeline.
 pub const DEFAULT_NAMESPACE: &str = "heliwind";
 

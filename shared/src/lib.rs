@@ -4,6 +4,7 @@
 //!   and generated JSON Schema;
 //! - [`topics`]: the topic table (name, payload, rate, publisher, subscribers, iceoryx2 settings);
 //! - [`ipc`]: the only code that calls iceoryx2 builders;
+//! - [`pacing`]: watermarks and acknowledgements, so that a replay loses nothing whatever its gaps;
 //! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
 //! - [`limits`]: the physical ranges of the signals;
@@ -15,5 +16,6 @@ pub mod config;
 pub mod ipc;
 pub mod limits;
 pub mod messages;
+pub mod pacing;
 pub mod topics;
 pub mod vehicle;

@@ -167,12 +167,15 @@ topics! {
     HEALTH_WIND_STATS: Health = "/health/wind-stats", 1.0 Hz, "wind-stats" -> ["logger"], buffer 64;
     /// Health of the logger.
     HEALTH_LOGGER: Health = "/health/logger", 1.0 Hz, "logger" -> ["logger"], buffer 64;
+    /// How far sensor-bridge has published everything: the time just before its next sample
+    /// (extension; see [`crate::pacing`]).
+    PIPELINE_WATERMARK: Progress = "/pipeline/watermark", 200.0 Hz, "sensor-bridge" -> ["notch-filter", "estimator", "logger"], buffer 2048;
     /// Replay acknowledgement of notch-filter (extension).
-    PROGRESS_NOTCH_FILTER: Progress = "/pipeline/progress/notch-filter", 200.0 Hz, "notch-filter" -> ["sensor-bridge"], buffer 2048;
+    PROGRESS_NOTCH_FILTER: Progress = "/pipeline/progress/notch-filter", 200.0 Hz, "notch-filter" -> ["sensor-bridge", "estimator", "logger"], buffer 2048;
     /// Replay acknowledgement of the estimator (extension).
-    PROGRESS_ESTIMATOR: Progress = "/pipeline/progress/estimator", 200.0 Hz, "estimator" -> ["sensor-bridge"], buffer 2048;
+    PROGRESS_ESTIMATOR: Progress = "/pipeline/progress/estimator", 200.0 Hz, "estimator" -> ["sensor-bridge", "wind-stats", "logger"], buffer 2048;
     /// Replay acknowledgement of wind-stats (extension).
-    PROGRESS_WIND_STATS: Progress = "/pipeline/progress/wind-stats", 200.0 Hz, "wind-stats" -> ["sensor-bridge"], buffer 2048;
+    PROGRESS_WIND_STATS: Progress = "/pipeline/progress/wind-stats", 200.0 Hz, "wind-stats" -> ["sensor-bridge", "logger"], buffer 2048;
     /// Replay acknowledgement of the logger (extension).
     PROGRESS_LOGGER: Progress = "/pipeline/progress/logger", 200.0 Hz, "logger" -> ["sensor-bridge"], buffer 2048;
 }

@@ -1,11 +1,14 @@
 //! Helpers for heliwind's whole-pipeline tests: unique namespaces, child processes that are
 //! always cleaned up (by process id) and bounded waits.
 
+use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+
+use heliwind_shared::capture::{AnyMessage, CaptureWriter, read_capture};
 
 /// A namespace no other test (or test run) uses.
 pub fn unique_namespace(tag: &str) -> String {
@@ -122,6 +125,132 @@ impl Drop for Proc {
         }
         let _ = self.child.wait();
     }
+}
+
+/// What a command printed, and how it ended.
+#[derive(Debug, Clone)]
+pub struct Ran {
+    /// The exit status code (`None`: ended by a signal).
+    pub code: Option<i32>,
+    /// Everything it wrote on stdout.
+    pub stdout: String,
+    /// Everything it wrote on stderr.
+    pub stderr: String,
+}
+
+impl Ran {
+    /// stdout and stderr, for a failure message.
+    pub fn output(&self) -> String {
+        format!("{}\n{}", self.stdout, self.stderr)
+    }
+}
+
+/// Runs `program ARGS` to its end with stdin closed, at most `timeout`: a command still running
+/// then is killed (by its pid) and reaped, and the test fails saying so.
+pub fn run_bounded<S: AsRef<std::ffi::OsStr>>(
+    program: &Path,
+    args: &[S],
+    timeout: Duration,
+) -> Ran {
+    let files = (tempfile::tempfile(), tempfile::tempfile());
+    let (Ok(mut out), Ok(mut err)) = files else {
+        panic!("no temporary files for the output of {}", program.display());
+    };
+    let (Ok(out_w), Ok(err_w)) = (out.try_clone(), err.try_clone()) else {
+        panic!("cannot share the output files of {}", program.display());
+    };
+    let shown = || {
+        let args: Vec<_> = args.iter().map(|a| a.as_ref().to_string_lossy()).collect();
+        format!("{} {}", program.display(), args.join(" "))
+    };
+    let mut child = Command::new(program)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(out_w)
+        .stderr(err_w)
+        .spawn()
+        .unwrap_or_else(|e| panic!("{}: {e}", shown()));
+    let deadline = Instant::now() + timeout;
+    let code = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status.code(),
+            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
+            Ok(None) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("{} did not finish within {timeout:?}", shown());
+            }
+            Err(e) => panic!("{}: {e}", shown()),
+        }
+    };
+    let read = |f: &mut std::fs::File| {
+        use std::io::{Read, Seek};
+        let mut text = String::new();
+        let _ = f.seek(std::io::SeekFrom::Start(0));
+        let _ = f.read_to_string(&mut text);
+        text
+    };
+    Ran {
+        code,
+        stdout: read(&mut out),
+        stderr: read(&mut err),
+    }
+}
+
+/// Rewrites the capture `source` into `out` through `edit`, called with each record's topic,
+/// message and index on its topic; it may change the message or drop it (`None`).
+pub fn edited_capture(
+    source: &Path,
+    out: &Path,
+    mut edit: impl FnMut(&str, AnyMessage, usize) -> Option<AnyMessage>,
+) -> PathBuf {
+    let shown = |e: &dyn std::fmt::Display| {
+        format!("editing {} into {}: {e}", source.display(), out.display())
+    };
+    let capture = read_capture(source).unwrap_or_else(|e| panic!("{}", shown(&e)));
+    let mut w = CaptureWriter::create(out).unwrap_or_else(|e| panic!("{}", shown(&e)));
+    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &capture.records {
+        let i = index.entry(r.topic.clone()).or_insert(0);
+        if let Some(m) = edit(&r.topic, r.message, *i) {
+            m.write_to(&mut w, &r.topic, r.publish_time)
+                .unwrap_or_else(|e| panic!("{}", shown(&e)));
+        }
+        *i += 1;
+    }
+    w.finish().unwrap_or_else(|e| panic!("{}", shown(&e)));
+    out.to_path_buf()
+}
+
+/// The pids of the live direct children of `parent`, by their kernel name (`comm`, cut to 15
+/// characters: `heliwind-estima`).
+pub fn children_of(parent: u32) -> BTreeMap<String, u32> {
+    let mut out = BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // comm is in parentheses; ppid is the second field after it.
+        let Some(close) = stat.rfind(')') else {
+            continue;
+        };
+        let comm = stat[stat.find('(').map_or(0, |i| i + 1)..close].to_owned();
+        let ppid = stat[close + 1..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse::<u32>().ok());
+        let state = stat[close + 1..].split_whitespace().next().unwrap_or("");
+        if ppid == Some(parent) && state != "Z" {
+            out.insert(comm, pid);
+        }
+    }
+    out
 }
 
 /// The directory of the built binaries of this workspace (next to the test executable).

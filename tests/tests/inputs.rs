@@ -7,10 +7,9 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use heliwind_tests::{bin, project_root};
+use heliwind_tests::{bin, project_root, run_bounded};
 
 fn data(name: &str) -> PathBuf {
     project_root().join("tests/data").join(name)
@@ -18,28 +17,8 @@ fn data(name: &str) -> PathBuf {
 
 /// Runs `program ARGS`, bounded; returns (status code, stderr).
 fn run(program: &str, args: &[&Path]) -> (Option<i32>, String) {
-    let err = tempfile::NamedTempFile::new().unwrap();
-    let mut child = Command::new(bin(program))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(err.reopen().unwrap())
-        .spawn()
-        .unwrap();
-    let timeout = Duration::from_secs(120);
-    let deadline = Instant::now() + timeout;
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s.code();
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{program} {args:?} did not finish within {timeout:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    (status, std::fs::read_to_string(err.path()).unwrap())
+    let ran = run_bounded(&bin(program), args, Duration::from_secs(120));
+    (ran.code, ran.stderr)
 }
 
 /// `program ARGS` must exit 2 with a message holding every one of `needles`.

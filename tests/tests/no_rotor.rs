@@ -9,36 +9,17 @@
 
 use std::f64::consts::TAU;
 use std::path::Path;
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use heliwind_shared::capture::{Capture, read_capture};
 use heliwind_shared::messages::{Imu, NotchStatus, TruthWind, WindEstimate, notch_status, status};
 use heliwind_shared::vehicle::DEFAULT_VEHICLE_TOML;
-use heliwind_tests::{bin, project_root};
+use heliwind_tests::{bin, project_root, run_bounded};
 
 /// Runs `heliwind ARGS`, bounded by `timeout`; returns (status code, stdout + stderr).
 fn heliwind(args: &[&str], timeout: Duration) -> (Option<i32>, String) {
-    let out = tempfile::NamedTempFile::new().unwrap();
-    let mut child = Command::new(bin("heliwind"))
-        .args(args)
-        .stdout(out.reopen().unwrap())
-        .stderr(out.reopen().unwrap())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + timeout;
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s.code();
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("heliwind {args:?} did not finish within {timeout:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    (status, std::fs::read_to_string(out.path()).unwrap())
+    let ran = run_bounded(&bin("heliwind"), args, timeout);
+    (ran.code, ran.output())
 }
 
 /// The default vehicle file with its `[rotor]` table removed (every other line kept).

@@ -4,7 +4,6 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
-use std::collections::BTreeMap;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,8 +12,10 @@ use std::time::{Duration, Instant};
 use heliwind_shared::capture::{
     AnyMessage, Capture, CaptureWriter, read_capture, read_capture_lenient,
 };
-use heliwind_shared::messages::{Imu, Message, WindEstimate};
-use heliwind_tests::{Proc, bin, project_root, python, unique_namespace};
+use heliwind_shared::messages::{Imu, WindEstimate};
+use heliwind_tests::{
+    Proc, bin, children_of, edited_capture, project_root, python, run_bounded, unique_namespace,
+};
 
 fn data(name: &str) -> PathBuf {
     project_root().join("tests/data").join(name)
@@ -22,31 +23,8 @@ fn data(name: &str) -> PathBuf {
 
 /// Runs `heliwind ARGS`, bounded by `timeout`; returns (status code, stdout, stderr).
 fn heliwind(args: &[&str], timeout: Duration) -> (Option<i32>, String, String) {
-    let out = tempfile::NamedTempFile::new().unwrap();
-    let err = tempfile::NamedTempFile::new().unwrap();
-    let mut child = Command::new(bin("heliwind"))
-        .args(args)
-        .stdout(out.reopen().unwrap())
-        .stderr(err.reopen().unwrap())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + timeout;
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s.code();
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("heliwind {args:?} did not finish within {timeout:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    (
-        status,
-        std::fs::read_to_string(out.path()).unwrap(),
-        std::fs::read_to_string(err.path()).unwrap(),
-    )
+    let ran = run_bounded(&bin("heliwind"), args, timeout);
+    (ran.code, ran.stdout, ran.stderr)
 }
 
 fn replay(capture: &Path, log: &Path) -> (Option<i32>, String, String) {
@@ -85,20 +63,7 @@ fn a_replay_logs_every_input_once_and_one_estimate_per_imu_sample() {
             "{topic}: every input exactly once"
         );
         // Exactly once: sensor-bridge numbers what it republishes 0, 1, 2, …
-        let seqs: Vec<u64> = log
-            .on(topic)
-            .map(|r| match r.message {
-                AnyMessage::Imu(m) => m.seq(),
-                AnyMessage::Ins(m) => m.seq(),
-                AnyMessage::Air(m) => m.seq(),
-                AnyMessage::Controls(m) => m.seq(),
-                AnyMessage::RotorSpeed(m) => m.seq(),
-                AnyMessage::Anemometer(m) => m.seq(),
-                AnyMessage::TruthWind(m) => m.seq(),
-                AnyMessage::TruthState(m) => m.seq(),
-                _ => u64::MAX,
-            })
-            .collect();
+        let seqs: Vec<u64> = log.on(topic).map(|r| r.message.seq()).collect();
         let mut sorted = seqs.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..*n as u64).collect::<Vec<_>>(), "{topic}");
@@ -225,27 +190,6 @@ fn the_python_mcap_reader_opens_every_log_and_each_message_validates() {
     }
 }
 
-/// Rewrites the committed capture through `edit` (which may drop or change records).
-fn edited_capture(
-    dir: &Path,
-    name: &str,
-    mut edit: impl FnMut(&str, AnyMessage, usize) -> Option<AnyMessage>,
-) -> PathBuf {
-    let capture = read_capture(&data("paper-closed-30s.mcap")).unwrap();
-    let path = dir.join(name);
-    let mut w = CaptureWriter::create(&path).unwrap();
-    let mut index: BTreeMap<String, usize> = BTreeMap::new();
-    for r in &capture.records {
-        let i = index.entry(r.topic.clone()).or_insert(0);
-        if let Some(m) = edit(&r.topic, r.message, *i) {
-            m.write_to(&mut w, &r.topic, r.publish_time).unwrap();
-        }
-        *i += 1;
-    }
-    w.finish().unwrap();
-    path
-}
-
 fn rejected_count(stdout: &str) -> u64 {
     stdout
         .lines()
@@ -268,9 +212,11 @@ fn bad_captures_are_refused_with_status_2_and_name_the_problem() {
         *b = b.wrapping_mul(31).wrapping_add(7);
     }
     std::fs::write(&corrupt, &bytes).unwrap();
-    let missing = edited_capture(dir.path(), "missing.mcap", |topic, m, _| {
-        (topic != "/sensors/air").then_some(m)
-    });
+    let missing = edited_capture(
+        &data("paper-closed-30s.mcap"),
+        &dir.path().join("missing.mcap"),
+        |topic, m, _| (topic != "/sensors/air").then_some(m),
+    );
     let wrong_schema = {
         let path = dir.path().join("wrong-schema.mcap");
         let mut w = CaptureWriter::new(Cursor::new(Vec::new()), "mem").unwrap();
@@ -306,18 +252,22 @@ fn bad_captures_are_refused_with_status_2_and_name_the_problem() {
 #[test]
 fn nan_bursts_and_time_going_backwards_are_rejected_and_counted_not_fatal() {
     let dir = tempfile::tempdir().unwrap();
-    let path = edited_capture(dir.path(), "faulty.mcap", |topic, m, i| match (topic, m) {
-        // A NaN burst of 20 IMU samples, and one INS sample whose clock jumps back.
-        ("/sensors/imu", AnyMessage::Imu(mut imu)) if (2000..2020).contains(&i) => {
-            imu.gyro_radps[1] = f64::NAN;
-            Some(AnyMessage::Imu(imu))
-        }
-        ("/sensors/ins", AnyMessage::Ins(mut ins)) if i == 700 => {
-            ins.t_ns -= 500_000_000;
-            Some(AnyMessage::Ins(ins))
-        }
-        _ => Some(m),
-    });
+    let path = edited_capture(
+        &data("paper-closed-30s.mcap"),
+        &dir.path().join("faulty.mcap"),
+        |topic, m, i| match (topic, m) {
+            // A NaN burst of 20 IMU samples, and one INS sample whose clock jumps back.
+            ("/sensors/imu", AnyMessage::Imu(mut imu)) if (2000..2020).contains(&i) => {
+                imu.gyro_radps[1] = f64::NAN;
+                Some(AnyMessage::Imu(imu))
+            }
+            ("/sensors/ins", AnyMessage::Ins(mut ins)) if i == 700 => {
+                ins.t_ns -= 500_000_000;
+                Some(AnyMessage::Ins(ins))
+            }
+            _ => Some(m),
+        },
+    );
     let log_path = dir.path().join("log.mcap");
     let (status, stdout, stderr) = replay(&path, &log_path);
     assert_eq!(status, Some(0), "{stdout}\n{stderr}");
@@ -338,36 +288,6 @@ fn nan_bursts_and_time_going_backwards_are_rejected_and_counted_not_fatal() {
             .all(|w| w.is_finite())),
         "no NaN out"
     );
-}
-
-/// The pids of the direct children of `parent`.
-fn children_of(parent: u32) -> BTreeMap<String, u32> {
-    let mut out = BTreeMap::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return out;
-    };
-    for e in entries.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        // comm is in parentheses; ppid is the second field after it.
-        let Some(close) = stat.rfind(')') else {
-            continue;
-        };
-        let comm = stat[stat.find('(').map_or(0, |i| i + 1)..close].to_owned();
-        let ppid = stat[close + 1..]
-            .split_whitespace()
-            .nth(1)
-            .and_then(|p| p.parse::<u32>().ok());
-        let state = stat[close + 1..].split_whitespace().next().unwrap_or("");
-        if ppid == Some(parent) && state != "Z" {
-            out.insert(comm, pid);
-        }
-    }
-    out
 }
 
 #[test]

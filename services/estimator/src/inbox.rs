@@ -7,7 +7,9 @@
 //! topic *first*, every INS, Pitot and control sample published before the newest IMU sample is
 //! already in its queues. The inbox then releases everything up to and including that IMU
 //! sample in time order (non-IMU first at equal times) and keeps later non-IMU samples for the
-//! next wake-up. The queues are allocated once; a push beyond capacity is refused (counted by
+//! next wake-up. Where the IMU has a hole, the pipeline's watermark (see
+//! `heliwind_shared::pacing`) says how far every input is in hand: the non-IMU samples up to it
+//! are released too, in the same order, since no IMU sample before it can still arrive. The queues are allocated once; a push beyond capacity is refused (counted by
 //! the caller as a drop), never an allocation.
 
 use std::collections::VecDeque;
@@ -85,10 +87,16 @@ impl Inbox {
         self.refused
     }
 
-    /// Feeds the stage, in time order, everything up to the newest queued IMU sample; calls
-    /// `out` with each IMU sample and what its step produced.
-    pub fn release(&mut self, stage: &mut Stage, mut out: impl FnMut(&Imu, StageOutput)) {
-        let Some(horizon) = self.imu.back().map(|m| m.t_ns) else {
+    /// Feeds the stage, in time order, everything up to the newest queued IMU sample or up to
+    /// `watermark` (every input up to it is in hand), whichever is later; calls `out` with each
+    /// IMU sample and what its step produced.
+    pub fn release(
+        &mut self,
+        stage: &mut Stage,
+        watermark: Option<u64>,
+        mut out: impl FnMut(&Imu, StageOutput),
+    ) {
+        let Some(horizon) = self.imu.back().map(|m| m.t_ns).max(watermark) else {
             return;
         };
         loop {
@@ -108,7 +116,7 @@ impl Inbox {
                 .min()
                 .copied();
             match (earliest, next_imu) {
-                (Some((t, which)), Some(ti)) if t <= ti => match which {
+                (Some((t, which)), next) if next.is_none_or(|ti| t <= ti) => match which {
                     0 => {
                         if let Some(m) = self.controls.pop_front() {
                             stage.on_controls(&m);

@@ -11,7 +11,7 @@ use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::cli::{BadInput, ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake, mono_ns};
-use heliwind_shared::messages::Progress;
+use heliwind_shared::pacing::{self, Acknowledger};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -128,7 +128,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     let notch_status = ctx.subscriber(topics::FILTERED_IMU_STATUS, false)?;
     let wind = ctx.publisher(topics::ESTIMATE_WIND)?;
     let state = ctx.publisher(topics::ESTIMATE_STATE)?;
-    let progress = ctx.publisher(topics::PROGRESS_ESTIMATOR)?;
+    let ack = Acknowledger::new(
+        &ctx,
+        topics::PROGRESS_ESTIMATOR,
+        pacing::upstream_of("estimator"),
+    )?;
     let mut health = HealthReporter::new(&ctx)?;
     let mut inbox = Inbox::new();
     let mut counters = HealthCounters::default();
@@ -140,6 +144,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     // The filter steps on IMU samples, so only the IMU wakes the loop; the other inputs are
     // drained on each wake-up, after the IMU (see `inbox`).
     let mut on_wake = |wake: Wake| -> anyhow::Result<Flow> {
+        // The watermarks first: every sample they cover is then in the queues drained below.
+        let horizon = ack.horizon()?;
         while let Some(m) = imu.receive()? {
             inbox.imu(m);
         }
@@ -157,7 +163,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         let mut failed = None;
         let mut last = None;
-        inbox.release(&mut stage, |sample, out| {
+        inbox.release(&mut stage, horizon, |sample, out| {
             if let Some(e) = out.estimate
                 && let Err(err) = wind.publish(e)
             {
@@ -179,13 +185,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         if let Some(s) = last {
             counters.t_ns = s.t_ns;
             counters.latency_from(s.ingest_ns);
-            progress.publish(Progress {
-                t_ns: s.t_ns,
-                ingest_ns: s.ingest_ns,
-                processed: stage.counters().received,
-                ..Default::default()
-            })?;
         }
+        ack.acknowledge(
+            horizon,
+            last.map(|s| (s.t_ns, s.ingest_ns)),
+            stage.counters().received,
+        )?;
         let c = stage.counters();
         counters.received = c.received;
         counters.rejected = c.rejected;
@@ -213,7 +218,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             core::hint::spin_loop();
         }
     } else {
-        let listeners: Vec<_> = imu.listener().into_iter().collect();
+        let listeners: Vec<_> = imu.listener().into_iter().chain(ack.listeners()).collect();
         ipc::event_loop(&listeners, HealthReporter::tick_period(), on_wake)?;
     }
     // A last health sample, so that the log holds the final counters.

@@ -14,7 +14,8 @@ use heliwind_shared::cli::{
 use heliwind_shared::ipc::{
     self, Context, Flow, HealthCounters, HealthReporter, IpcError, Subscriber, Wake, mono_ns,
 };
-use heliwind_shared::messages::{Message, Progress};
+use heliwind_shared::messages::Message;
+use heliwind_shared::pacing::{self, Acknowledger};
 use heliwind_shared::topics;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::ipc as iox;
@@ -125,7 +126,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         topics::HEALTH_WIND_STATS,
         topics::HEALTH_LOGGER,
     );
-    let progress = ctx.publisher(topics::PROGRESS_LOGGER)?;
+    let ack = Acknowledger::new(&ctx, topics::PROGRESS_LOGGER, pacing::upstream_of("logger"))?;
     let mut health = HealthReporter::new(&ctx)?;
     let policy = LogPolicy {
         flush_interval_ns: (args.flush_interval_s.max(0.01) * 1e9) as u64,
@@ -143,12 +144,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     let mut listeners: Vec<&Listener<iox::Service>> =
         taps.iter().filter_map(|t| t.listener()).collect();
     listeners.extend(estimate.listener());
+    listeners.extend(ack.listeners());
     let mut counters = HealthCounters::default();
     let mut processed = 0u64;
     ipc::event_loop(
         &listeners,
         HealthReporter::tick_period(),
         |wake| -> anyhow::Result<Flow> {
+            let horizon = ack.horizon()?;
             let mut last_estimate = None;
             while let Some(e) = estimate.receive()? {
                 log.log(estimate.topic().name(), &e.into(), mono_ns());
@@ -161,13 +164,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
             if let Some(e) = last_estimate {
                 counters.t_ns = e.t_ns;
-                progress.publish(Progress {
-                    t_ns: e.t_ns,
-                    ingest_ns: e.ingest_ns,
-                    processed,
-                    ..Default::default()
-                })?;
             }
+            ack.acknowledge(
+                horizon,
+                last_estimate.map(|e| (e.t_ns, e.ingest_ns)),
+                processed,
+            )?;
             counters.received = processed;
             counters.published = log.counters().written;
             counters.dropped = taps.iter().map(|t| t.dropped()).sum::<u64>()

@@ -9,7 +9,8 @@ use clap::Parser;
 use heliwind_notch_filter::{NotchConfig, NotchStage};
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake};
-use heliwind_shared::messages::{Imu, NotchStatus, Progress, RotorSpeed, notch_status};
+use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed, notch_status};
+use heliwind_shared::pacing::{self, Acknowledger};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -50,11 +51,16 @@ fn run(args: Args) -> anyhow::Result<()> {
     let filtered = ctx.publisher(topics::FILTERED_IMU)?;
     let status = ctx.publisher(topics::FILTERED_IMU_STATUS)?;
     let mut last_flags = None;
-    let progress = ctx.publisher(topics::PROGRESS_NOTCH_FILTER)?;
+    let ack = Acknowledger::new(
+        &ctx,
+        topics::PROGRESS_NOTCH_FILTER,
+        pacing::upstream_of("notch-filter"),
+    )?;
     let mut health = HealthReporter::new(&ctx)?;
     let listeners: Vec<_> = [raw.listener(), rotor.listener()]
         .into_iter()
         .flatten()
+        .chain(ack.listeners())
         .collect();
     let mut counters = HealthCounters::default();
 
@@ -67,6 +73,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &listeners,
         HealthReporter::tick_period(),
         |wake| -> anyhow::Result<Flow> {
+            let horizon = ack.horizon()?;
             while let Some(imu) = raw.receive()? {
                 imu_batch.push_back(imu);
             }
@@ -97,13 +104,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
             if let Some(imu) = last {
                 counters.t_ns = imu.t_ns;
-                progress.publish(Progress {
-                    t_ns: imu.t_ns,
-                    ingest_ns: imu.ingest_ns,
-                    processed: raw.received(),
-                    ..Default::default()
-                })?;
             }
+            ack.acknowledge(
+                horizon,
+                last.map(|imu| (imu.t_ns, imu.ingest_ns)),
+                raw.received(),
+            )?;
             let c = stage.counters();
             counters.received = raw.received() + rotor.received();
             counters.published = filtered.published() + status.published();

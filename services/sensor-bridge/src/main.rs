@@ -45,8 +45,11 @@ struct Args {
     /// How far (vehicle time) the bridge may run ahead of the slowest consumer in `--max`, ms.
     #[arg(long, default_value_t = 250)]
     window_ms: u64,
-    /// A consumer silent this long (host time) is no longer waited for, ms.
-    #[arg(long, default_value_t = 2000)]
+    /// A consumer that has not acknowledged anything for this long (host time) while the bridge
+    /// waits on it is taken as dead and no longer waited for (the replay then reports data
+    /// lost), ms. A live consumer echoes each watermark within milliseconds, whatever the gaps
+    /// of its inputs, so this only ever fires on a process that is gone or hung.
+    #[arg(long, default_value_t = 10_000)]
     stall_ms: u64,
     /// How long to wait for every consumer to connect, s.
     #[arg(long, default_value_t = 30.0)]
@@ -62,6 +65,9 @@ struct Args {
     #[arg(long)]
     summary: Option<PathBuf>,
 }
+
+/// Vehicle time between two watermarks in real-time pacing, ns.
+const WATERMARK_EVERY_NS: u64 = 20_000_000;
 
 /// Real-time pacing: the rate, and the supervisor's clock to follow after a restart.
 #[derive(Debug, Clone, Copy)]
@@ -79,6 +85,31 @@ struct Ports {
     anemometer: Publisher<Anemometer>,
     truth_wind: Publisher<TruthWind>,
     truth_state: Publisher<TruthState>,
+    watermark: Watermark,
+}
+
+/// `/pipeline/watermark`: how far the bridge has published everything (see
+/// `heliwind_shared::pacing`); published only when it moves.
+struct Watermark {
+    port: Publisher<Progress>,
+    last: Option<u64>,
+}
+
+impl Watermark {
+    /// Says that every sample before `next` (the stream's next unpublished sample, `None` at
+    /// the end) is published; `last_t` is the stream's last sample time.
+    fn announce(&mut self, next: Option<&Sample>, last_t: u64) -> Result<(), IpcError> {
+        let t = next.map_or(last_t, |s| s.message.t_ns().saturating_sub(1));
+        if self.last.is_some_and(|l| t <= l) {
+            return Ok(());
+        }
+        self.port.publish(Progress {
+            t_ns: t,
+            ..Default::default()
+        })?;
+        self.last = Some(t);
+        Ok(())
+    }
 }
 
 impl Ports {
@@ -92,6 +123,10 @@ impl Ports {
             anemometer: ctx.publisher(topics::REFERENCE_ANEMOMETER)?,
             truth_wind: ctx.publisher(topics::TRUTH_WIND)?,
             truth_state: ctx.publisher(topics::TRUTH_STATE)?,
+            watermark: Watermark {
+                port: ctx.publisher(topics::PIPELINE_WATERMARK)?,
+                last: None,
+            },
         })
     }
 
@@ -158,7 +193,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         &args.service.namespace,
         args.service.iox2_config.as_deref(),
     )?;
-    let ports = Ports::open(&ctx)?;
+    let mut ports = Ports::open(&ctx)?;
     let mut progress: Vec<Subscriber<Progress>> = Vec::new();
     for name in &pace_on {
         let topic = topics::progress_topic(name)
@@ -182,7 +217,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let published = if args.max {
         publish_paced(
             &stream,
-            &ports,
+            &mut ports,
             &progress,
             &mut window,
             &mut health,
@@ -192,7 +227,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let rate = args.rate.unwrap_or(1.0);
         publish_timed(
             &stream,
-            &ports,
+            &mut ports,
             &progress,
             &mut window,
             &mut health,
@@ -213,7 +248,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         "rejected_total": stream.rejected_total(),
         "stalls": window.stalls(),
         "stalled": window.stalled(),
-        "complete": published.values().sum::<u64>() == stream.samples.len() as u64,
+        "complete": published.values().sum::<u64>() == stream.samples.len() as u64 && window.stalls() == 0,
         "last_imu_t_ns": stream.last_imu_t_ns,
         "wall_s": started.elapsed().as_secs_f64(),
         "vehicle_s": stream.samples.last().map(|s| s.message.t_ns()).unwrap_or(0).saturating_sub(stream.samples[0].message.t_ns()) as f64 * 1e-9,
@@ -287,14 +322,14 @@ fn count(published: &mut BTreeMap<String, u64>, sample: &Sample) {
 
 fn publish_paced(
     stream: &Stream,
-    ports: &Ports,
+    ports: &mut Ports,
     progress: &[Subscriber<Progress>],
     window: &mut AckWindow,
     health: &mut HealthReporter,
     counters: &mut HealthCounters,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
     let first_t = stream.samples[0].message.t_ns();
-    let last_t = stream.last_imu_t_ns.unwrap_or(first_t);
+    let last_t = stream.last_t_ns();
     let mut next = 0usize;
     let mut published = BTreeMap::new();
     let listeners: Vec<_> = progress.iter().filter_map(|p| p.listener()).collect();
@@ -304,8 +339,11 @@ fn publish_paced(
             ports.publish(s)?;
             count(&mut published, s);
         }
+        ports.watermark.announce(None, last_t)?;
         return Ok(published);
     }
+    // Before the first sample: the consumers may acknowledge the time before it.
+    ports.watermark.announce(stream.samples.first(), last_t)?;
     ipc::event_loop(
         &listeners,
         Duration::from_millis(20),
@@ -320,6 +358,7 @@ fn publish_paced(
                 counters.t_ns = sample.message.t_ns();
                 next += 1;
             }
+            ports.watermark.announce(stream.samples.get(next), last_t)?;
             counters.published = next as u64;
             if wake == Wake::Tick {
                 health.tick(counters)?;
@@ -342,7 +381,7 @@ fn publish_paced(
 
 fn publish_timed(
     stream: &Stream,
-    ports: &Ports,
+    ports: &mut Ports,
     progress: &[Subscriber<Progress>],
     window: &mut AckWindow,
     health: &mut HealthReporter,
@@ -358,8 +397,9 @@ fn publish_timed(
     let first_t = stream.samples[0].message.t_ns();
     let start = follow_clock.unwrap_or_else(mono_ns);
     let mut published = BTreeMap::new();
+    let last_t = stream.last_t_ns();
     let mut skipped = 0u64;
-    for sample in &stream.samples {
+    for (k, sample) in stream.samples.iter().enumerate() {
         let due = due_at(sample.message.t_ns(), first_t, start, rate);
         // Following a supervisor's clock after a restart: what is already past is skipped.
         if follow_clock.is_some() && mono_ns() > due.saturating_add(200_000_000) {
@@ -382,6 +422,16 @@ fn publish_timed(
         count(&mut published, sample);
         counters.t_ns = sample.message.t_ns();
         counters.published += 1;
+        // In real time the consumers are driven by the samples themselves; the watermark, at
+        // most every 20 ms of flight, carries them across holes in their inputs.
+        let next = stream.samples.get(k + 1);
+        let quiet = ports
+            .watermark
+            .last
+            .is_none_or(|w| sample.message.t_ns() >= w.saturating_add(WATERMARK_EVERY_NS));
+        if quiet || next.is_none() {
+            ports.watermark.announce(next, last_t)?;
+        }
     }
     if skipped > 0 {
         tracing::info!(
@@ -390,7 +440,6 @@ fn publish_timed(
         );
     }
     // Let the consumers finish what they have.
-    let last_t = stream.last_imu_t_ns.unwrap_or(first_t);
     let deadline = Instant::now() + Duration::from_secs(10);
     while !progress.is_empty() && Instant::now() < deadline && !ipc::signals::stop_requested() {
         drain_progress(progress, window)?;

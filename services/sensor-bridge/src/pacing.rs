@@ -3,13 +3,14 @@
 //! **Real time × rate**: sample k goes out at `start + (t_k − t_0) / rate` of host time.
 //!
 //! **`--max`, by acknowledgement**: every consumer publishes on `/pipeline/progress/<service>`
-//! the vehicle time up to which it has processed everything. A sample of time t goes out only
+//! the vehicle time up to which it has processed everything — carried across the holes of its
+//! inputs by the bridge's watermark (`heliwind_shared::pacing`). A sample of time t goes out only
 //! when every live consumer has reached t − `window`. The subscriber queues hold at least five
 //! seconds of every topic (see `topics.rs`), the window is a fraction of a second, so no queue can
-//! overflow and nothing is dropped anywhere. A consumer that has not reported for `stall` of
-//! host time while the bridge waits on it is taken as dead and no longer waited for (counted),
-//! until it reports again: a crashed service never hangs the replay, and a restarted one is
-//! paced again as soon as it speaks.
+//! overflow and nothing is dropped anywhere. A consumer that has not acknowledged anything for
+//! `stall` of host time while the bridge waits on it is taken as dead and no longer waited for
+//! (counted, and the replay then reports data lost), until it reports again: a crashed service
+//! never hangs the replay, and a restarted one is paced again as soon as it speaks.
 
 /// The acknowledgement window over the consumers.
 #[derive(Debug, Clone, PartialEq)]

@@ -50,6 +50,11 @@ impl Stream {
     pub fn rejected_total(&self) -> u64 {
         self.rejected.values().sum()
     }
+
+    /// Time of the last sample of any topic, ns (0 for an empty stream).
+    pub fn last_t_ns(&self) -> u64 {
+        self.samples.last().map_or(0, |s| s.message.t_ns())
+    }
 }
 
 /// Lever-arm correction of an INS that reports the velocity of a point `offset_m` (body FRD)

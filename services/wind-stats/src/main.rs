@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake};
-use heliwind_shared::messages::Progress;
+use heliwind_shared::pacing::{self, Acknowledger};
 use heliwind_shared::topics;
 use heliwind_wind_stats::config::WindStatsConfig;
 use heliwind_wind_stats::stage::WindStatsStage;
@@ -41,15 +41,24 @@ fn run(args: Args) -> anyhow::Result<()> {
     let estimates = ctx.subscriber(topics::ESTIMATE_WIND, true)?;
     let primary = ctx.publisher(topics::WIND_REPORT)?;
     let windows = ctx.publisher(topics::WIND_REPORT_WINDOWS)?;
-    let progress = ctx.publisher(topics::PROGRESS_WIND_STATS)?;
+    let ack = Acknowledger::new(
+        &ctx,
+        topics::PROGRESS_WIND_STATS,
+        pacing::upstream_of("wind-stats"),
+    )?;
     let mut health = HealthReporter::new(&ctx)?;
-    let listeners: Vec<_> = estimates.listener().into_iter().collect();
+    let listeners: Vec<_> = estimates
+        .listener()
+        .into_iter()
+        .chain(ack.listeners())
+        .collect();
     let mut counters = HealthCounters::default();
 
     ipc::event_loop(
         &listeners,
         HealthReporter::tick_period(),
         |wake| -> anyhow::Result<Flow> {
+            let horizon = ack.horizon()?;
             let mut last = None;
             while let Some(estimate) = estimates.receive()? {
                 if let Some(round) = stage.push(&estimate) {
@@ -65,13 +74,12 @@ fn run(args: Args) -> anyhow::Result<()> {
             }
             if let Some(e) = last {
                 counters.t_ns = e.t_ns;
-                progress.publish(Progress {
-                    t_ns: e.t_ns,
-                    ingest_ns: e.ingest_ns,
-                    processed: estimates.received(),
-                    ..Default::default()
-                })?;
             }
+            ack.acknowledge(
+                horizon,
+                last.map(|e| (e.t_ns, e.ingest_ns)),
+                estimates.received(),
+            )?;
             let c = stage.counters();
             counters.received = estimates.received();
             counters.published = primary.published() + windows.published();
