@@ -99,6 +99,14 @@ pub struct RunArgs {
     pub namespace: String,
 }
 
+/// `heliwind clean`.
+#[derive(Debug, clap::Args)]
+pub struct CleanArgs {
+    /// The namespace to clean; without it, every namespace that has files in shared memory.
+    #[arg(long)]
+    pub namespace: Option<String>,
+}
+
 /// `heliwind vibe`.
 #[derive(Debug, clap::Args)]
 pub struct VibeArgs {
@@ -319,6 +327,35 @@ pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     let summary = heliwind_report::run_vibe(&a.capture, &a.out).map_err(report_error)?;
     for line in summary.headline() {
         println!("{line}");
+    }
+    Ok(())
+}
+pub fn clean(a: CleanArgs) -> anyhow::Result<()> {
+    let namespaces = match a.namespace {
+        Some(ns) => vec![ns],
+        None => heliwind_shared::namespace::known_namespaces(),
+    };
+    if namespaces.is_empty() {
+        println!("no namespace has files in shared memory");
+    }
+    for ns in namespaces {
+        let c = heliwind_shared::namespace::remove_namespace_files(&ns, None).map_err(|e| {
+            if e.is_usage() {
+                BadInput(e.to_string()).into()
+            } else {
+                anyhow::Error::from(e)
+            }
+        })?;
+        match &c.in_use {
+            Some(why) => println!(
+                "{ns}: in use ({why}); removed the resources of {} dead processes, kept the rest",
+                c.dead_nodes
+            ),
+            None => println!(
+                "{ns}: removed {} files ({} dead processes)",
+                c.files, c.dead_nodes
+            ),
+        }
     }
     Ok(())
 }

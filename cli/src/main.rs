@@ -33,6 +33,8 @@ enum Command {
     Run(commands::RunArgs),
     /// Vibration survey of a capture: IMU spectra, peaks and a ready-to-use notch config.
     Vibe(commands::VibeArgs),
+    /// Remove the shared-memory files that dead pipelines left (one namespace, or every one).
+    Clean(commands::CleanArgs),
 }
 
 fn main() -> ExitCode {
@@ -55,6 +57,7 @@ fn main() -> ExitCode {
         Command::Report(a) => commands::report(a),
         Command::Run(a) => commands::run(a),
         Command::Vibe(a) => commands::vibe(a),
+        Command::Clean(a) => commands::clean(a),
     })
 }
 

@@ -7,8 +7,11 @@
 //! exponential backoff and says why it died.
 
 use std::collections::BTreeMap;
+use std::io::BufRead as _;
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
@@ -16,6 +19,7 @@ use heliwind_shared::capture::{Capture, read_capture};
 use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::{self, Context};
 use heliwind_shared::messages::Health;
+use heliwind_shared::namespace;
 use heliwind_shared::topics;
 
 use crate::service_binary;
@@ -110,9 +114,10 @@ struct Services {
 impl Services {
     fn start(&mut self, service: &str, args: &[String]) -> anyhow::Result<()> {
         let binary = service_binary(service);
-        let child = Command::new(&binary)
-            .args(args)
-            .stdin(Stdio::null())
+        let mut cmd = Command::new(&binary);
+        cmd.args(args).stdin(Stdio::null());
+        dies_with_this_process(&mut cmd);
+        let child = cmd
             .spawn()
             .with_context(|| format!("starting {}", binary.display()))?;
         self.children.push((service.to_owned(), child));
@@ -157,6 +162,44 @@ impl Drop for Services {
                 let _ = child.kill();
             }
             let _ = child.wait();
+        }
+    }
+}
+
+/// Makes the child get SIGTERM when this process ends, however it ends (SIGKILL included), so
+/// that no service outlives its supervisor; a child whose parent is already gone by the time
+/// it runs does not start.
+fn dies_with_this_process(cmd: &mut Command) {
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: between fork and exec the closure makes only async-signal-safe calls (prctl,
+    // getppid) and allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != parent {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
+}
+
+/// A replay's private namespace: every file of it is removed when the replay ends, whether it
+/// succeeded or failed (declared before the services, so that it is dropped after them).
+struct PrivateNamespace(String);
+
+impl Drop for PrivateNamespace {
+    fn drop(&mut self) {
+        match namespace::remove_namespace_files(&self.0, None) {
+            Ok(c) if c.in_use.is_some() => tracing::warn!(
+                namespace = %self.0,
+                in_use = c.in_use.as_deref().unwrap_or_default(),
+                "the replay's namespace is still in use: its files are kept"
+            ),
+            Ok(_) => {}
+            Err(e) => tracing::warn!(namespace = %self.0, "removing the replay's files: {e}"),
         }
     }
 }
@@ -242,6 +285,8 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     drop(capture);
 
     let namespace = format!("hwr{}", std::process::id());
+    let _files = PrivateNamespace(namespace.clone());
+    let _held = namespace::hold(&namespace, "pipeline", None)?;
     let work = tempfile::tempdir().context("creating a working directory")?;
     let configs = match &plan.config {
         Some(c) => split_config(c, work.path())?,
@@ -580,6 +625,8 @@ pub struct LivePlan {
 /// flight is now instead of starting the capture again.
 pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
     ipc::signals::install().context("installing the signal handler")?;
+    // One pipeline per namespace: a second `run` would start a second set beside this one.
+    let _held = namespace::hold(&plan.namespace, "pipeline", None)?;
     let work = tempfile::tempdir().context("creating a working directory")?;
     let configs = match &plan.config {
         Some(c) => split_config(c, work.path())?,
@@ -595,6 +642,8 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         started_at: Instant,
         /// Finished on purpose (sensor-bridge at the end of its capture): not restarted.
         done: bool,
+        /// The last `error:` line the running child wrote on stderr.
+        error: Arc<Mutex<Option<String>>>,
     }
     let args_of = |name: &'static str| -> Vec<String> {
         let mut a = vec!["--namespace".to_string(), plan.namespace.clone()];
@@ -640,8 +689,10 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         next_start: Instant::now(),
         started_at: Instant::now(),
         done: false,
+        error: Arc::new(Mutex::new(None)),
     })
     .collect();
+    let mut refused = None;
     if plan.capture.is_none() {
         tracing::info!(
             "no --capture: the raw topics are expected from another publisher in the namespace"
@@ -659,6 +710,22 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                     s.done = true;
                     continue;
                 }
+                // Exit 2 is bad input or configuration: the same again on every restart.
+                if status.code() == Some(2) {
+                    let message = s
+                        .error
+                        .lock()
+                        .ok()
+                        .and_then(|e| e.clone())
+                        .unwrap_or_else(|| "no message".into());
+                    refused = Some(format!(
+                        "{} refused its input or configuration (exit 2): {message}; not restarted, the service set is stopped",
+                        s.name
+                    ));
+                    s.child = None;
+                    s.done = true;
+                    break;
+                }
                 if s.started_at.elapsed() > Duration::from_secs(60) {
                     s.restarts = 0;
                 }
@@ -671,11 +738,20 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
             }
             if s.child.is_none() && !s.done && Instant::now() >= s.next_start {
                 let mut cmd = Command::new(service_binary(s.name));
-                cmd.args(&s.args).stdin(Stdio::null());
+                cmd.args(&s.args)
+                    .stdin(Stdio::null())
+                    .stderr(Stdio::piped());
                 cmd.env(ipc::RESTARTS_ENV, s.restarts.to_string());
+                dies_with_this_process(&mut cmd);
                 match cmd.spawn() {
-                    Ok(child) => {
+                    Ok(mut child) => {
                         tracing::info!(service = s.name, pid = child.id(), "started");
+                        if let Ok(mut last) = s.error.lock() {
+                            *last = None;
+                        }
+                        if let Some(err) = child.stderr.take() {
+                            forward_stderr(err, Arc::clone(&s.error));
+                        }
                         s.child = Some(child);
                         s.started_at = Instant::now();
                     }
@@ -685,6 +761,9 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                     }
                 }
             }
+        }
+        if refused.is_some() {
+            break;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -698,7 +777,27 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
             }
         }
     }
-    Ok(())
+    match refused {
+        Some(why) => Err(BadInput(why).into()),
+        None => Ok(()),
+    }
+}
+
+/// Copies a child's stderr to ours line by line, keeping its last `error:` line in `last`.
+fn forward_stderr(stderr: std::process::ChildStderr, last: Arc<Mutex<Option<String>>>) {
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            eprintln!("{line}");
+            if let Some(message) = line.strip_prefix("error: ")
+                && let Ok(mut last) = last.lock()
+            {
+                *last = Some(message.to_owned());
+            }
+        }
+    });
 }
 
 /// One line on where the notch filter's lines came from (`/filtered/imu/status`).

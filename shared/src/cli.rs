@@ -58,6 +58,12 @@ pub fn report(err: &anyhow::Error) -> ExitCode {
         cause.is::<BadInput>()
             || cause.is::<crate::config::ConfigError>()
             || cause
+                .downcast_ref::<crate::ipc::IpcError>()
+                .is_some_and(crate::ipc::IpcError::is_usage)
+            || cause
+                .downcast_ref::<crate::namespace::HoldError>()
+                .is_some_and(|e| matches!(e, crate::namespace::HoldError::Taken { .. }))
+            || cause
                 .downcast_ref::<crate::capture::CaptureError>()
                 .is_some_and(|e| !matches!(e, crate::capture::CaptureError::Write { .. }))
     });

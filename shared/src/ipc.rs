@@ -94,6 +94,21 @@ pub enum IpcError {
     /// The wait set failed.
     #[error("event loop: {0}")]
     Wait(String),
+    /// The service's role in the namespace is held by another process, or cannot be held.
+    #[error(transparent)]
+    Hold(Box<crate::namespace::HoldError>),
+}
+
+impl IpcError {
+    /// Whether this is the user's to fix (exit status 2): a bad namespace, or a role another
+    /// process of the namespace already holds.
+    pub fn is_usage(&self) -> bool {
+        match self {
+            IpcError::BadNamespace(_) => true,
+            IpcError::Hold(h) => matches!(**h, crate::namespace::HoldError::Taken { .. }),
+            _ => false,
+        }
+    }
 }
 
 fn open_err(what: &'static str, name: &str, e: impl core::fmt::Debug) -> IpcError {
@@ -217,6 +232,7 @@ pub fn remove_stale_resources(config: &Config) -> usize {
 pub struct Context {
     node: Node<ipc::Service>,
     service: String,
+    _held: Option<crate::namespace::Held>,
 }
 
 impl core::fmt::Debug for Context {
@@ -229,12 +245,23 @@ impl core::fmt::Debug for Context {
 
 impl Context {
     /// Joins the pipeline of `namespace` as `service`, after removing what dead processes left.
+    /// One of the five services holds its role in the namespace for the life of the context
+    /// (a second one is refused: [`crate::namespace`]); the namespace's management segment is
+    /// made owner-only.
     pub fn new(
         service: &str,
         namespace: &str,
         iox2_config: Option<&Path>,
     ) -> Result<Self, IpcError> {
         let config = namespace_config(namespace, iox2_config)?;
+        let held = if crate::topics::SERVICES.contains(&service) {
+            Some(
+                crate::namespace::hold(namespace, service, iox2_config)
+                    .map_err(|e| IpcError::Hold(Box::new(e)))?,
+            )
+        } else {
+            None
+        };
         let cleaned = remove_stale_resources(&config);
         if cleaned > 0 {
             tracing::info!(cleaned, "removed the resources of dead processes");
@@ -246,9 +273,11 @@ impl Context {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| open_err("node", service, e))?;
+        crate::namespace::restrict_management_segment(namespace, iox2_config)?;
         Ok(Context {
             node,
             service: service.to_owned(),
+            _held: held,
         })
     }
 

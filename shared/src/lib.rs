@@ -4,6 +4,7 @@
 //!   and generated JSON Schema;
 //! - [`topics`]: the topic table (name, payload, rate, publisher, subscribers, iceoryx2 settings);
 //! - [`ipc`]: the only code that calls iceoryx2 builders;
+//! - [`namespace`]: one holder per role, owner-only files, removing what dead pipelines left;
 //! - [`pacing`]: watermarks and acknowledgements, so that a replay loses nothing whatever its gaps;
 //! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
@@ -16,6 +17,7 @@ pub mod config;
 pub mod ipc;
 pub mod limits;
 pub mod messages;
+pub mod namespace;
 pub mod pacing;
 pub mod topics;
 pub mod vehicle;

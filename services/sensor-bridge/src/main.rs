@@ -246,6 +246,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         "published_total": published.values().sum::<u64>(),
         "rejected": stream.rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
         "rejected_total": stream.rejected_total(),
+        "late_skipped": counters.rejected - stream.rejected_total(),
         "stalls": window.stalls(),
         "stalled": window.stalled(),
         "complete": published.values().sum::<u64>() == stream.samples.len() as u64 && window.stalls() == 0,
@@ -404,6 +405,8 @@ fn publish_timed(
         // Following a supervisor's clock after a restart: what is already past is skipped.
         if follow_clock.is_some() && mono_ns() > due.saturating_add(200_000_000) {
             skipped += 1;
+            // Counted in health beside the rejected samples, and in the summary.
+            counters.rejected += 1;
             continue;
         }
         loop {
@@ -434,9 +437,9 @@ fn publish_timed(
         }
     }
     if skipped > 0 {
-        tracing::info!(
+        tracing::warn!(
             skipped,
-            "skipped the samples that were already past (restart)"
+            "skipped the samples more than 200 ms late (a restart follows the flight's clock)"
         );
     }
     // Let the consumers finish what they have.

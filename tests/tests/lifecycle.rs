@@ -1,0 +1,267 @@
+//! Processes and shared memory (issue 11, section 3): the services die with their supervisor,
+//! a namespace holds one pipeline (and one of each service), no file heliwind makes is
+//! writable by others, a replay leaves nothing behind, `heliwind clean` removes what a killed
+//! pipeline left, and a service that refuses its input at start-up (exit 2) is not restarted.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use heliwind_tests::{Proc, bin, children_of, project_root, run_bounded, unique_namespace};
+
+fn data(name: &str) -> PathBuf {
+    project_root().join("tests/data").join(name)
+}
+
+/// Where iceoryx2 keeps the files of a namespace besides `/dev/shm` (its default root).
+const IOX_ROOT: &str = "/tmp/iceoryx2";
+
+/// The files of namespace `ns` (its prefix `ns_`, then an iceoryx2 or lock name).
+fn files_of(ns: &str) -> Vec<PathBuf> {
+    let prefix = format!("{ns}_");
+    let mut out = Vec::new();
+    for dir in ["/dev/shm", IOX_ROOT, &format!("{IOX_ROOT}/services")] {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        out.extend(
+            entries
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+                .map(|e| e.path()),
+        );
+    }
+    out
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            s.rfind(')')
+                .map(|i| s[i + 1..].split_whitespace().next() != Some("Z"))
+        })
+        .unwrap_or(false)
+}
+
+/// Starts `heliwind run` on the committed capture in `ns`, and waits (bounded) until its five
+/// services run; returns it with their pids.
+fn start_run(ns: &str, log: &Path) -> (Proc, Vec<u32>) {
+    let run = Proc::start(
+        &bin("heliwind"),
+        &[
+            "run",
+            "--namespace",
+            ns,
+            "--capture",
+            data("paper-closed-30s.mcap").to_str().unwrap(),
+            "--vehicle",
+            data("r50-60kg.toml").to_str().unwrap(),
+            "--out",
+            log.to_str().unwrap(),
+        ],
+    )
+    .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let children = children_of(run.pid());
+        if children.len() == 5 {
+            return (run, children.into_values().collect());
+        }
+        assert!(
+            Instant::now() < deadline,
+            "five services within 30 s: {children:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Waits (bounded by `limit`) until no pid of `pids` is alive.
+fn all_gone(pids: &[u32], limit: Duration) -> bool {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if pids.iter().all(|p| !alive(*p)) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+#[test]
+fn one_pipeline_per_namespace_owner_only_files_and_the_services_die_with_a_killed_supervisor() {
+    let dir = tempfile::tempdir().unwrap();
+    let ns = unique_namespace("life");
+    let (mut run, pids) = start_run(&ns, &dir.path().join("live.mcap"));
+
+    // A second pipeline, or a second sensor-bridge, in the same namespace is refused.
+    let second = run_bounded(
+        &bin("heliwind"),
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--capture",
+            data("paper-closed-30s.mcap").to_str().unwrap(),
+            "--out",
+            dir.path().join("second.mcap").to_str().unwrap(),
+        ],
+        Duration::from_secs(30),
+    );
+    assert_eq!(second.code, Some(2), "{}", second.output());
+    assert!(
+        second.stderr.contains(&format!(
+            "namespace `{ns}` already has a pipeline (pid {})",
+            run.pid()
+        )),
+        "{}",
+        second.stderr
+    );
+    let bridge = run_bounded(
+        &bin("heliwind-sensor-bridge"),
+        &[
+            "--namespace",
+            &ns,
+            "--capture",
+            data("paper-closed-30s.mcap").to_str().unwrap(),
+            "--rate",
+            "1",
+        ],
+        Duration::from_secs(30),
+    );
+    assert_eq!(bridge.code, Some(2), "{}", bridge.output());
+    assert!(
+        bridge.stderr.contains("already has a sensor-bridge"),
+        "{}",
+        bridge.stderr
+    );
+    assert!(pids.iter().all(|p| alive(*p)), "the first set runs on");
+
+    // Nothing of the namespace is writable by group or others.
+    let files = files_of(&ns);
+    assert!(files.len() > 20, "the namespace's files: {files:?}");
+    for f in &files {
+        let mode = std::fs::symlink_metadata(f).unwrap().mode() & 0o777;
+        assert_eq!(mode & 0o022, 0, "{} has mode {mode:o}", f.display());
+    }
+
+    // SIGKILL of the supervisor: the five go with it.
+    run.signal(libc::SIGKILL);
+    run.wait_timeout(Duration::from_secs(10)).ok();
+    assert!(
+        all_gone(&pids, Duration::from_secs(10)),
+        "services outlived their supervisor: {:?}",
+        pids.iter().filter(|p| alive(**p)).collect::<Vec<_>>()
+    );
+
+    // What the killed set left is removed by `heliwind clean`.
+    let clean = run_bounded(
+        &bin("heliwind"),
+        &["clean", "--namespace", &ns],
+        Duration::from_secs(30),
+    );
+    assert_eq!(clean.code, Some(0), "{}", clean.output());
+    assert!(
+        clean.stdout.contains(&format!("{ns}: removed")),
+        "{}",
+        clean.stdout
+    );
+    assert_eq!(files_of(&ns), Vec::<PathBuf>::new(), "{}", clean.stdout);
+}
+
+#[test]
+fn a_killed_replay_takes_its_services_with_it_and_a_finished_one_leaves_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let replay_args = |log: &Path, pacing: &str| {
+        let mut a = vec![
+            "replay".to_owned(),
+            data("paper-closed-30s.mcap").display().to_string(),
+            "--out".into(),
+            log.display().to_string(),
+        ];
+        a.push(pacing.into());
+        a
+    };
+    // At real time the replay lasts 30 s: long enough to kill it in the middle.
+    let args = replay_args(&dir.path().join("killed.mcap"), "--rate=1");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut replay = Proc::start(&bin("heliwind"), &args).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let pids = loop {
+        let children = children_of(replay.pid());
+        if children.len() == 5 {
+            break children.into_values().collect::<Vec<_>>();
+        }
+        assert!(Instant::now() < deadline, "five services: {children:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let ns = format!("hwr{}", replay.pid());
+    replay.signal(libc::SIGKILL);
+    replay.wait_timeout(Duration::from_secs(10)).ok();
+    assert!(
+        all_gone(&pids, Duration::from_secs(10)),
+        "services outlived the replay"
+    );
+    let clean = run_bounded(
+        &bin("heliwind"),
+        &["clean", "--namespace", &ns],
+        Duration::from_secs(30),
+    );
+    assert_eq!(clean.code, Some(0), "{}", clean.output());
+    assert_eq!(files_of(&ns), Vec::<PathBuf>::new());
+
+    // A replay that ends, well or badly, removes its namespace's files itself.
+    let args = replay_args(&dir.path().join("log.mcap"), "--max");
+    let mut done = Proc::start(
+        &bin("heliwind"),
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let ns = format!("hwr{}", done.pid());
+    assert_eq!(done.wait_timeout(Duration::from_secs(180)), Ok(Some(0)));
+    assert_eq!(files_of(&ns), Vec::<PathBuf>::new());
+}
+
+#[test]
+fn a_service_that_refuses_its_input_at_start_up_is_not_restarted() {
+    let dir = tempfile::tempdir().unwrap();
+    let ns = unique_namespace("exit2");
+    // sensor-bridge reads the capture: a file that is not MCAP is exit 2.
+    let not_mcap = dir.path().join("notes.mcap");
+    std::fs::write(&not_mcap, "not a capture\n").unwrap();
+    let run = run_bounded(
+        &bin("heliwind"),
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--capture",
+            not_mcap.to_str().unwrap(),
+            "--out",
+            dir.path().join("live.mcap").to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(run.code, Some(2), "{}", run.output());
+    assert!(
+        run.stderr
+            .contains("sensor-bridge refused its input or configuration (exit 2)")
+            && run.stderr.contains("notes.mcap"),
+        "{}",
+        run.stderr
+    );
+    assert!(
+        !run.stderr.contains("restarting it"),
+        "retried:\n{}",
+        run.stderr
+    );
+    let clean = run_bounded(
+        &bin("heliwind"),
+        &["clean", "--namespace", &ns],
+        Duration::from_secs(30),
+    );
+    assert_eq!(clean.code, Some(0), "{}", clean.output());
+}
