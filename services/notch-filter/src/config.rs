@@ -44,6 +44,8 @@
 //! q = 4.0                   # width of its notches (or bandwidth_hz = ...)
 //! # depth_db = -40.0        # optional, as in [[notch]]
 //! margin_db = 10.0          # a line stands this far above the spectrum's median floor (dB), > 0
+//! tonality_db = 10.0        # ... and this far above the spectrum 3–4 bins to either side (dB),
+//!                           # > 0: a tone, not the broad hump of the aircraft's own motion
 //! fft_size = 256            # samples per spectrum, a power of two in 64..=4096
 //! hop = 16                  # samples between spectra, 7..=fft_size
 //! confirm = 3               # spectra a line must be seen in before it gets a notch, >= 1
@@ -202,6 +204,11 @@ struct RawTracker {
     depth_db: Option<f64>,
     /// How far above the median floor of the spectrum a line must stand (dB); > 0. Default 10.
     margin_db: f64,
+    /// How far a line must stand above the spectrum 3 and 4 bins to either side of it (dB):
+    /// the main lobe of a tone under the Hann window is 2 bins wide and its side lobes are
+    /// 31 dB down, while the broad low-frequency hump of the aircraft's own motion (or
+    /// turbulence) is within a few dB over that span. > 0. Default 10.
+    tonality_db: f64,
     /// Samples per spectrum; a power of two in 64..=4096. Default 256.
     fft_size: usize,
     /// Samples between two spectra; 7..=fft_size. Default 16.
@@ -229,6 +236,7 @@ impl Default for RawTracker {
             bandwidth_hz: None,
             depth_db: None,
             margin_db: 10.0,
+            tonality_db: 10.0,
             fft_size: 256,
             hop: 16,
             confirm: 3,
@@ -323,6 +331,8 @@ pub struct TrackerSpec {
     pub depth_db: Option<f64>,
     /// Margin of a line above the median floor of the spectrum (dB).
     pub margin_db: f64,
+    /// Margin of a line above the spectrum 3–4 bins to either side (dB).
+    pub tonality_db: f64,
     /// Samples per spectrum (a power of two).
     pub fft_size: usize,
     /// Samples between two spectra.
@@ -756,6 +766,7 @@ fn validate_tracker(
         width,
         depth_db,
         margin_db,
+        tonality_db: positive(origin, "tracker.tonality_db", t.tonality_db)?,
         fft_size: t.fft_size,
         hop: t.hop,
         confirm: t.confirm,

@@ -10,8 +10,11 @@
 //! weigh alike) and the six are summed: `S[k]`. The band is `[min_hz, max_rate_fraction·fs]`.
 //!
 //! **Peaks.** A bin `k` of the band is a line when `S[k] ≥ 10^(margin_db/10) · median(S)` and
-//! `S[k]` is the largest of `S[k−2..=k+2]` (a Hann side lobe lies 2.5 bins from its main lobe);
-//! the strongest come first, and a peak within 4 bins of a stronger one is that line's
+//! `S[k]` is the largest of `S[k−2..=k+2]` (a Hann side lobe lies 2.5 bins from its main lobe),
+//! and it is a tone: `S[k] ≥ 10^(tonality_db/10) · S[j]` for `j = k±3, k±4` (a tone's main lobe
+//! spans ±2 bins and its side lobes are 31 dB down; the broad hump of the aircraft's own motion
+//! near the bottom of the band is within a few dB over that span and gets no notch).
+//! The strongest come first, and a peak within 4 bins of a stronger one is that line's
 //! leakage. The frequency is refined by Grandke's estimator for the Hann window: with
 //! `α = √(S[k±1]/S[k])` of the larger neighbour, a tone `δ` bins from `k` has
 //! `α = (1 + δ)/(2 − δ)`, so `δ = (2α − 1)/(α + 1)` (exact for one tone without noise).
@@ -40,6 +43,8 @@ const MAX_PEAKS: usize = 32;
 
 /// Bins either side within which a peak must be the largest (Hann side lobes are 2.5 bins out).
 const PEAK_HALF_WIDTH: usize = 2;
+/// Bins from a tone's peak to where the spectrum is clear of its main lobe (see the docs).
+const TONE_CLEAR_BINS: usize = 3;
 
 /// Bins around a stronger peak where a weaker one is taken for its leakage.
 const LEAKAGE_BINS: f64 = 4.0;
@@ -276,7 +281,8 @@ impl Tracker {
         let mut found = 0;
         if floor > 0.0 && floor.is_finite() {
             let threshold = floor * 10f64.powf(self.spec.margin_db / 10.0);
-            found = self.peaks(lo, hi, threshold, floor, &mut peaks);
+            let tonality = 10f64.powf(self.spec.tonality_db / 10.0);
+            found = self.peaks(lo, hi, threshold, tonality, floor, &mut peaks);
         }
         // Strongest first, then a weaker peak near a stronger one is its leakage.
         let peaks = peaks.get_mut(..found).unwrap_or_default();
@@ -300,12 +306,14 @@ impl Tracker {
         self.update_lines(kept, bin_hz, sample_rate_hz);
     }
 
-    /// Local maxima above `threshold` in bins `lo..=hi`, refined: (S/floor, fractional bin).
+    /// Local maxima above `threshold` in bins `lo..=hi` that stand `tonality` (a power ratio)
+    /// above the spectrum 3 and 4 bins to either side, refined: (S/floor, fractional bin).
     fn peaks(
         &self,
         lo: usize,
         hi: usize,
         threshold: f64,
+        tonality: f64,
         floor: f64,
         out: &mut [(f64, f64); MAX_PEAKS],
     ) -> usize {
@@ -324,7 +332,14 @@ impl Tracker {
                 // Ties go to the lower bin.
                 j == k || (j < k && pj < pk) || (j > k && pj <= pk)
             });
-            if !is_max {
+            let tonal = [
+                k.wrapping_sub(TONE_CLEAR_BINS),
+                k.wrapping_sub(TONE_CLEAR_BINS + 1),
+            ]
+            .into_iter()
+            .chain([k + TONE_CLEAR_BINS, k + TONE_CLEAR_BINS + 1])
+            .all(|j| p.get(j).is_none_or(|pj| pk >= tonality * pj));
+            if !is_max || !tonal {
                 continue;
             }
             let left = if k > 0 {

@@ -199,6 +199,7 @@ fn invalid_tracker_keys_are_rejected_naming_the_key() {
         ("count = 9", "tracker.count"),
         ("q = -1.0", "tracker.q"),
         ("margin_db = 0.0", "tracker.margin_db"),
+        ("tonality_db = -3.0", "tracker.tonality_db"),
         ("fft_size = 100", "tracker.fft_size"),
         ("fft_size = 32", "tracker.fft_size"),
         ("hop = 3", "tracker.hop"),

@@ -28,6 +28,10 @@ struct Signal {
     drift: f64,
     drift_period_s: f64,
     noise: f64,
+    /// A broad resonance of the aircraft's own motion: white noise through a two-pole
+    /// resonator (centre Hz, Q, output RMS), and its state per channel.
+    hump: Option<(f64, f64, f64)>,
+    hump_state: [[f64; 2]; 6],
     rng: ChaCha8Rng,
 }
 
@@ -38,8 +42,26 @@ impl Signal {
             drift,
             drift_period_s: 40.0,
             noise: 0.01,
+            hump: None,
+            hump_state: [[0.0; 2]; 6],
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
+    }
+
+    /// The next sample of the resonance on channel `c` (0 without one).
+    fn hump(&mut self, c: usize) -> f64 {
+        let Some((f0, q, rms)) = self.hump else {
+            return 0.0;
+        };
+        let r = (-std::f64::consts::PI * f0 / q / FS).exp();
+        let (a1, a2) = (2.0 * r * (TAU * f0 / FS).cos(), -r * r);
+        // Output variance of y = x + a1 y1 + a2 y2 for unit white x, to scale it to `rms`.
+        let var = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2).powi(2) - a1 * a1));
+        let x = (self.rng.random::<f64>() - 0.5) * 12f64.sqrt();
+        let [y1, y2] = self.hump_state[c];
+        let y = x + a1 * y1 + a2 * y2;
+        self.hump_state[c] = [y, y1];
+        rms * y / var.sqrt()
     }
 
     /// ∫ speed factor dt at sample `n`: the phase of line `f` is 2π f × this.
@@ -76,7 +98,7 @@ impl Signal {
                 .map(|f| LINE * (TAU * f * revolutions + 0.4 * c as f64).cos())
                 .sum();
             let noise = self.noise * (self.rng.random::<f64>() - 0.5) * 12f64.sqrt();
-            dc + motion + lines + noise
+            dc + motion + lines + noise + self.hump(c)
         })
     }
 }
@@ -348,4 +370,44 @@ fn the_stage_reports_searching_in_status_and_health_until_a_line_is_found() {
     for w in statuses.windows(2).filter(|w| w[0].0 >= n1) {
         assert!(w[1].0 - w[0].0 <= (FS as usize), "{:?}", (w[0].0, w[1].0));
     }
+}
+
+/// The broad hump of the aircraft's own motion near the bottom of the band (here 5.5 Hz,
+/// Q 2, stronger than the margin above the floor) is not a line: no notch on it, at any time,
+/// while the rotor line beside it gets one. With the tonality test switched off (0 dB) the
+/// same hump draws a notch — the test is what keeps it out.
+#[test]
+fn the_broad_hump_of_the_flight_gets_no_notch_a_tone_does() {
+    let tracked_lows = |config: &NotchConfig| {
+        let mut filter = NotchFilter::new(config, None).unwrap();
+        let mut signal = Signal::new(&[14.2], 0.0, 7);
+        signal.hump = Some((5.5, 2.0, 0.3));
+        let mut lows = Vec::new();
+        let mut tone = true;
+        for second in 0..60 {
+            run_from(&mut filter, &mut signal, second * FS as usize, 1.0);
+            let centres = tracked_centres(&filter);
+            lows.extend(centres.iter().copied().filter(|f| *f < 10.0));
+            // On the hump's noise the line's estimate wanders by a tenth of a hertz, far
+            // inside the Q 4 notch's half-width (1.8 Hz).
+            if second >= 5 {
+                tone &= centres.iter().any(|f| (f - 14.2).abs() < 0.2);
+            }
+        }
+        (lows, tone)
+    };
+    let (lows, tone) = tracked_lows(&NotchConfig::shipped_default().unwrap());
+    assert!(lows.is_empty(), "notches on the hump: {lows:?}");
+    assert!(tone, "the 14.2 Hz line has a notch from 5 s on");
+
+    let untested = format!(
+        "{}\n[tracker]\ntonality_db = 0.001\n",
+        heliwind_notch_filter::config::DEFAULT_CONFIG_TOML
+    );
+    let config = NotchConfig::from_toml_str(&untested, "untested.toml").unwrap();
+    let (lows, _) = tracked_lows(&config);
+    assert!(
+        !lows.is_empty(),
+        "without the tonality test the hump draws a notch"
+    );
 }
