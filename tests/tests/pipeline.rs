@@ -292,7 +292,7 @@ fn nan_bursts_and_time_going_backwards_are_rejected_and_counted_not_fatal() {
 
 #[test]
 fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
-    use heliwind_shared::ipc::Context;
+    use heliwind_shared::ipc::{Context, mono_ns};
     use heliwind_shared::topics;
 
     let dir = tempfile::tempdir().unwrap();
@@ -315,31 +315,34 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
     .unwrap();
     let watcher = Context::new("test-watcher", &ns, None).unwrap();
     let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();
-    // Every estimate time the watcher saw, in arrival order.
+    // Every estimate time the watcher saw, in arrival order, and the latest ingest stamp (the
+    // host's CLOCK_MONOTONIC when sensor-bridge published the IMU sample it comes from).
     let seen = std::cell::RefCell::new(Vec::<u64>::new());
+    let newest_ingest = std::cell::Cell::new(0u64);
     let drain = || {
-        let mut any = false;
         while let Ok(Some(e)) = estimates.receive() {
             if e.wind_ned_mps.iter().all(|w| w.is_finite()) {
                 seen.borrow_mut().push(e.t_ns);
-                any = true;
+                newest_ingest.set(newest_ingest.get().max(e.ingest_ns));
             }
         }
-        any
     };
-    // Waits until an estimate arrives after `since`; the time it took.
-    let next_estimate = |since: Instant, limit: Duration| -> Option<Duration> {
-        while since.elapsed() < limit {
-            if drain() {
-                return Some(since.elapsed());
+    // Waits until an estimate arrives from a sample ingested after `since_ns` (host
+    // CLOCK_MONOTONIC): what was queued before a kill does not count. The time it took.
+    let next_estimate = |since_ns: u64, limit: Duration| -> Option<Duration> {
+        let started = Instant::now();
+        while started.elapsed() < limit {
+            drain();
+            if newest_ingest.get() > since_ns {
+                return Some(Duration::from_nanos(mono_ns().saturating_sub(since_ns)));
             }
-            std::thread::sleep(Duration::from_millis(5));
+            std::thread::sleep(Duration::from_millis(2));
         }
         None
     };
     let mut logger_killed_at_t = 0;
     assert!(
-        next_estimate(Instant::now(), Duration::from_secs(10)).is_some(),
+        next_estimate(0, Duration::from_secs(10)).is_some(),
         "no estimate after start"
     );
     // comm names are cut to 15 characters by the kernel.
@@ -362,7 +365,7 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
         }
         // SAFETY: kill(2) on a process our own child started.
         unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
-        let killed = Instant::now();
+        let killed = mono_ns();
         // The others keep running.
         std::thread::sleep(Duration::from_millis(50));
         let during = children_of(supervisor.pid());
