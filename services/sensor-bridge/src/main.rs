@@ -99,7 +99,12 @@ impl Watermark {
     /// Says that every sample before `next` (the stream's next unpublished sample, `None` at
     /// the end) is published; `last_t` is the stream's last sample time.
     fn announce(&mut self, next: Option<&Sample>, last_t: u64) -> Result<(), IpcError> {
-        let t = next.map_or(last_t, |s| s.message.t_ns().saturating_sub(1));
+        let t = match next.map(|s| s.message.t_ns()) {
+            None => last_t,
+            // Nothing is published before a first sample at time 0: nothing to say yet.
+            Some(0) => return Ok(()),
+            Some(t) => t - 1,
+        };
         if self.last.is_some_and(|l| t <= l) {
             return Ok(());
         }

@@ -22,6 +22,8 @@ mod filter_pitot;
 mod filter_sim_scenarios;
 /// The stage: what comes out for what goes in.
 mod filter_stage;
+/// The inbox: any batching of the inputs gives the outputs of time order.
+mod inbox;
 /// The force and moment reconstruction linearised at trim reproduces A and B.
 mod model_jacobian;
 /// Physics of the quasi-nonlinear model: equilibria, mass forms, lever arm.
