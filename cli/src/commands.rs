@@ -324,7 +324,12 @@ pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     refuse_output_over_inputs(&a.out, &inputs)?;
     refuse_folder_over_inputs(&a.out, &heliwind_report::vibe::FILES, &inputs)?;
     prepare_output_folder(&a.out)?;
-    let summary = heliwind_report::run_vibe(&a.capture, &a.out).map_err(report_error)?;
+    let check = |toml: &str, origin: &str| {
+        heliwind_notch_filter::NotchConfig::from_toml_str(toml, origin)
+            .map(drop)
+            .map_err(|e| e.to_string())
+    };
+    let summary = heliwind_report::run_vibe(&a.capture, &a.out, &check).map_err(report_error)?;
     for line in summary.headline() {
         println!("{line}");
     }

@@ -552,7 +552,7 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     for (topic, h) in &last_health {
         println!(
             "    {:<24} {:>8} / {:>4} / {:>4} / {:>8.3} ms",
-            topic.trim_start_matches("/health/"),
+            topic.trim_start_matches(topics::HEALTH_PREFIX),
             h.received,
             h.dropped,
             h.rejected,

@@ -7,6 +7,7 @@
 use heliwind_shared::capture::Capture;
 use heliwind_shared::limits;
 use heliwind_shared::messages::{Anemometer, TruthWind, WindEstimate, WindReport};
+use heliwind_shared::topics;
 
 use crate::accuracy::{self, SustainedCurve};
 use crate::error::AnalysisError;
@@ -21,14 +22,14 @@ use crate::summary::{
 use crate::turbulence::{self, TurbulenceCurves};
 
 /// The topic of the estimate.
-pub const ESTIMATE_TOPIC: &str = "/estimate/wind";
+pub const ESTIMATE_TOPIC: &str = topics::ESTIMATE_WIND.name();
 
 /// The physical range of a wind component, m/s: estimates and references outside it are
 /// skipped and counted, never averaged.
 const WIND_RANGE: std::ops::RangeInclusive<f64> = -limits::WIND_MPS..=limits::WIND_MPS;
 
 /// The topic of wind-stats' report.
-pub const WIND_REPORT_TOPIC: &str = "/wind/report";
+pub const WIND_REPORT_TOPIC: &str = topics::WIND_REPORT.name();
 
 /// The analysis grid's rate is the slowest of this, the estimate's and the reference's, Hz.
 pub const MAX_ANALYSIS_RATE_HZ: f64 = 20.0;

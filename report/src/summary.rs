@@ -5,6 +5,7 @@
 //! the earliest `t_ns` of the estimate and the reference (`log.start_ns`). Errors are
 //! *estimate − reference*; direction errors are wrapped to [−180°, 180°).
 
+use heliwind_shared::topics;
 use serde::{Deserialize, Serialize};
 
 use crate::series::SeriesInfo;
@@ -34,8 +35,8 @@ impl ReferenceKind {
     /// The topic it is read from.
     pub fn topic(self) -> &'static str {
         match self {
-            Self::Truth => "/truth/wind",
-            Self::Anemometer => "/reference/anemometer",
+            Self::Truth => topics::TRUTH_WIND.name(),
+            Self::Anemometer => topics::REFERENCE_ANEMOMETER.name(),
         }
     }
 

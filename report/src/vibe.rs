@@ -24,8 +24,9 @@
 //!    configuration (the band below a third of the notch moves by at most 0.05 dB), widened for
 //!    a line broader than its window (a wandering rotor speed).
 //! 6. The configuration is written in the notch-filter's TOML format, fixed notches
-//!    (`source = "config"`), designed for the measured IMU rate, and checked to load with
-//!    `heliwind_notch_filter::NotchConfig::from_toml_str` before it is written.
+//!    (`source = "config"`), designed for the measured IMU rate, and checked to load by the
+//!    caller's [`NotchCheck`] (the notch filter's own loader, given by `heliwind vibe`) before it
+//!    is written: report depends on no service.
 //!
 //! When the capture also holds `/filtered/imu` (a log), its spectra are drawn too and the drop
 //! of each line through the deployed filter is reported.
@@ -36,6 +37,7 @@ use std::path::Path;
 use heliwind_shared::capture::Capture;
 use heliwind_shared::limits;
 use heliwind_shared::messages::Imu;
+use heliwind_shared::topics;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AnalysisError, ReportError};
@@ -43,9 +45,9 @@ use crate::series::median_interval;
 use crate::spectral::{self, Welch};
 
 /// The raw IMU topic the survey reads.
-pub const TOPIC: &str = "/sensors/imu";
+pub const TOPIC: &str = topics::SENSORS_IMU.name();
 /// The notch-filter's output, compared when present.
-pub const FILTERED_TOPIC: &str = "/filtered/imu";
+pub const FILTERED_TOPIC: &str = topics::FILTERED_IMU.name();
 /// Axis names, in the order of the notch filter's channels.
 pub const AXES: [&str; 6] = [
     "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
@@ -716,7 +718,15 @@ pub fn survey_capture(
 /// [`ReportError::Capture`] for an unreadable capture, [`ReportError::Analysis`] without
 /// usable IMU samples, [`ReportError::Write`] / [`ReportError::Plot`] for outputs; every error
 /// names its file.
-pub fn run_vibe(capture: &Path, out_dir: &Path) -> Result<VibeSummary, ReportError> {
+/// Loads a notch-filter configuration (its TOML text and the file name for messages) as the
+/// notch filter would, or says why it does not.
+pub type NotchCheck<'a> = &'a dyn Fn(&str, &str) -> Result<(), String>;
+
+pub fn run_vibe(
+    capture: &Path,
+    out_dir: &Path,
+    check_notch: NotchCheck<'_>,
+) -> Result<VibeSummary, ReportError> {
     let cap = heliwind_shared::capture::read_capture(capture)?;
     let name = capture.file_name().map_or_else(
         || capture.display().to_string(),
@@ -734,11 +744,12 @@ pub fn run_vibe(capture: &Path, out_dir: &Path) -> Result<VibeSummary, ReportErr
     summary.files.push(crate::plot::VIBE_PNG.to_owned());
     if let Some(toml) = &summary.notch_toml {
         let path = out_dir.join(NOTCH_TOML);
-        heliwind_notch_filter::NotchConfig::from_toml_str(toml, &path.display().to_string())
-            .map_err(|e| ReportError::NotchConfig {
+        check_notch(toml, &path.display().to_string()).map_err(|reason| {
+            ReportError::NotchConfig {
                 file: path.display().to_string(),
-                reason: e.to_string(),
-            })?;
+                reason,
+            }
+        })?;
         crate::write_file(&path, toml.as_bytes())?;
         summary.files.push(NOTCH_TOML.to_owned());
     }

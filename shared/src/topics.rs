@@ -104,7 +104,7 @@ impl<T: Message> Topic<T> {
     }
 
     /// The topic name.
-    pub fn name(&self) -> &'static str {
+    pub const fn name(&self) -> &'static str {
         self.spec.name
     }
 }
@@ -188,6 +188,9 @@ pub const RAW_INPUTS: [&str; 4] = [
     "/fcs/controls",
 ];
 
+/// What every health topic starts with (`/health/<service>`).
+pub const HEALTH_PREFIX: &str = "/health/";
+
 /// The health topic of a service.
 pub fn health_topic(service: &str) -> Option<Topic<Health>> {
     match service {
@@ -219,7 +222,7 @@ pub fn spec(name: &str) -> Option<&'static TopicSpec> {
 /// The schema a topic name carries: the table's, or `heliwind.Health` for any `/health/*`.
 pub fn schema_of(name: &str) -> Option<&'static str> {
     spec(name).map(|s| s.schema).or_else(|| {
-        name.starts_with("/health/")
+        name.starts_with(HEALTH_PREFIX)
             .then_some(<Health as Message>::SCHEMA_NAME)
     })
 }

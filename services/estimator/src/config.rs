@@ -17,6 +17,8 @@
 use std::path::Path;
 
 use heliwind_shared::config::{self, ConfigError};
+use heliwind_shared::messages::{Air, Controls, Imu, Ins};
+use heliwind_shared::topics::{self, Topic};
 use nalgebra::SVector;
 use serde::Deserialize;
 
@@ -146,17 +148,34 @@ pub struct FilterConfig {
     pub converged_wind_std_mps: f64,
 }
 
-/// Input topics of the estimator.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// Input topics of the estimator, checked against the topic table: the IMU after the notch
+/// filter or raw, and the pipeline's only INS, air-data and control topics.
+#[derive(Debug, Clone, Copy)]
 pub struct InputTopics {
     /// IMU topic: `/filtered/imu` (after the notch filter) or `/sensors/imu`.
-    pub imu: String,
+    pub imu: Topic<Imu>,
     /// INS topic.
-    pub ins: String,
+    pub ins: Topic<Ins>,
     /// Air-data topic.
-    pub air: String,
+    pub air: Topic<Air>,
     /// Controls topic.
-    pub controls: String,
+    pub controls: Topic<Controls>,
+}
+
+impl PartialEq for InputTopics {
+    fn eq(&self, other: &Self) -> bool {
+        [
+            self.imu.name(),
+            self.ins.name(),
+            self.air.name(),
+            self.controls.name(),
+        ] == [
+            other.imu.name(),
+            other.ins.name(),
+            other.air.name(),
+            other.controls.name(),
+        ]
+    }
 }
 
 /// Output decimation.
@@ -424,15 +443,31 @@ fn scalar(file: &str, key: &str, value: f64, allow_zero: bool) -> Result<f64, Co
     Ok(numbers::<1>(file, key, &[value], allow_zero)?[0])
 }
 
-fn topic(file: &str, key: &str, value: String) -> Result<String, ConfigError> {
-    if !value.starts_with('/') || value.len() < 2 || value.chars().any(char::is_whitespace) {
-        return Err(ConfigError::invalid(
-            file,
-            key,
-            format!("a topic name starts with `/` and has no spaces (got `{value}`)"),
-        ));
-    }
-    Ok(value)
+/// The topic of `candidates` named `value`, or an error naming the key and what it may be.
+fn topic<T: heliwind_shared::messages::Message>(
+    file: &str,
+    key: &str,
+    value: &str,
+    candidates: &[Topic<T>],
+) -> Result<Topic<T>, ConfigError> {
+    candidates
+        .iter()
+        .copied()
+        .find(|t| t.name() == value)
+        .ok_or_else(|| {
+            let names: Vec<_> = candidates
+                .iter()
+                .map(|t| format!("`{}`", t.name()))
+                .collect();
+            ConfigError::invalid(
+                file,
+                key,
+                format!(
+                    "`{value}`: the pipeline carries this input only on {}",
+                    names.join(" or ")
+                ),
+            )
+        })
 }
 
 fn gate(file: &str, group: Group, raw: &RawGate) -> Result<Gate, ConfigError> {
@@ -495,10 +530,30 @@ impl EstimatorConfig {
 
     fn validate(raw: RawConfig, file: &str) -> Result<EstimatorConfig, ConfigError> {
         let inputs = InputTopics {
-            imu: topic(file, "inputs.imu_topic", raw.inputs.imu_topic)?,
-            ins: topic(file, "inputs.ins_topic", raw.inputs.ins_topic)?,
-            air: topic(file, "inputs.air_topic", raw.inputs.air_topic)?,
-            controls: topic(file, "inputs.controls_topic", raw.inputs.controls_topic)?,
+            imu: topic(
+                file,
+                "inputs.imu_topic",
+                &raw.inputs.imu_topic,
+                &[topics::FILTERED_IMU, topics::SENSORS_IMU],
+            )?,
+            ins: topic(
+                file,
+                "inputs.ins_topic",
+                &raw.inputs.ins_topic,
+                &[topics::SENSORS_INS],
+            )?,
+            air: topic(
+                file,
+                "inputs.air_topic",
+                &raw.inputs.air_topic,
+                &[topics::SENSORS_AIR],
+            )?,
+            controls: topic(
+                file,
+                "inputs.controls_topic",
+                &raw.inputs.controls_topic,
+                &[topics::FCS_CONTROLS],
+            )?,
         };
         for (key, value) in [
             ("output.estimate_every", raw.output.estimate_every),

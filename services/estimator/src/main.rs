@@ -9,7 +9,7 @@ use heliwind_estimator::config::{EstimatorConfig, WakeMode};
 use heliwind_estimator::inbox::Inbox;
 use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
-use heliwind_shared::cli::{BadInput, ServiceArgs, init_telemetry, main_with};
+use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake, mono_ns};
 use heliwind_shared::pacing::{self, Acknowledger};
 use heliwind_shared::topics;
@@ -82,28 +82,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let config = EstimatorConfig::load_or_default(args.service.config.as_deref())?;
     let mut stage = Stage::new(&vehicle, &config).context("building the filter")?;
-    let imu_topic = match config.inputs.imu.as_str() {
-        "/filtered/imu" => topics::FILTERED_IMU,
-        "/sensors/imu" => topics::SENSORS_IMU,
-        other => anyhow::bail!(BadInput(format!(
-            "estimator config: inputs.imu `{other}` is not an IMU topic"
-        ))),
-    };
-    for (key, topic, expected) in [
-        ("inputs.ins", &config.inputs.ins, topics::SENSORS_INS.name()),
-        ("inputs.air", &config.inputs.air, topics::SENSORS_AIR.name()),
-        (
-            "inputs.controls",
-            &config.inputs.controls,
-            topics::FCS_CONTROLS.name(),
-        ),
-    ] {
-        if topic != expected {
-            anyhow::bail!(BadInput(format!(
-                "estimator config: {key} `{topic}`: the pipeline publishes this input only on `{expected}`"
-            )));
-        }
-    }
+    let imu_topic = config.inputs.imu;
     // The config's [realtime] table, overridden by the command line.
     let rt = config.realtime;
     let poll = args.poll || rt.wake == WakeMode::Poll;

@@ -24,14 +24,14 @@ pub struct Sample {
 
 /// The topics sensor-bridge republishes, in the order used for samples of equal time.
 pub const REPUBLISHED: [&str; 8] = [
-    "/fcs/controls",
-    "/sensors/ins",
-    "/sensors/air",
-    "/sensors/rotor",
-    "/reference/anemometer",
-    "/truth/wind",
-    "/truth/state",
-    "/sensors/imu",
+    topics::FCS_CONTROLS.name(),
+    topics::SENSORS_INS.name(),
+    topics::SENSORS_AIR.name(),
+    topics::SENSORS_ROTOR.name(),
+    topics::REFERENCE_ANEMOMETER.name(),
+    topics::TRUTH_WIND.name(),
+    topics::TRUTH_STATE.name(),
+    topics::SENSORS_IMU.name(),
 ];
 
 /// A validated stream.

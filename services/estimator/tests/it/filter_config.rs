@@ -61,10 +61,10 @@ fn the_accel_bias_model_needs_its_calibration_table() {
 #[test]
 fn the_defaults_are_the_papers_method() {
     let c = EstimatorConfig::builtin().unwrap();
-    assert_eq!(c.inputs.imu, "/filtered/imu");
-    assert_eq!(c.inputs.ins, "/sensors/ins");
-    assert_eq!(c.inputs.air, "/sensors/air");
-    assert_eq!(c.inputs.controls, "/fcs/controls");
+    assert_eq!(c.inputs.imu.name(), "/filtered/imu");
+    assert_eq!(c.inputs.ins.name(), "/sensors/ins");
+    assert_eq!(c.inputs.air.name(), "/sensors/air");
+    assert_eq!(c.inputs.controls.name(), "/fcs/controls");
     let f = &c.filter;
     assert_eq!(f.sigma_set, SigmaSet::Julier { kappa: 1.0 });
     assert_eq!(f.measurement_sigmas, MeasurementSigmas::Propagated);
@@ -98,7 +98,7 @@ fn the_imu_topic_can_be_the_raw_one() {
         "t",
     )
     .unwrap();
-    assert_eq!(c.inputs.imu, "/sensors/imu");
+    assert_eq!(c.inputs.imu.name(), "/sensors/imu");
 }
 
 #[test]

@@ -111,7 +111,7 @@ fn evaluate(
     let vehicle = scenario.vehicle_as_flown(&base);
     let mut stage = Stage::new(&vehicle, config).unwrap();
     let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
-    let use_notch = config.inputs.imu == "/filtered/imu";
+    let use_notch = config.inputs.imu.name() == "/filtered/imu";
     let mut estimates: Vec<WindEstimate> = Vec::new();
     let mut truth: Vec<(f64, f64, f64)> = Vec::new();
     let duration = duration_s.unwrap_or(scenario.duration_s);
