@@ -31,13 +31,13 @@ pub struct ReplayArgs {
     /// Pipeline configuration file.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Where to write the log.
+    /// Where to write the log (default: CAPTURE's name with `.log.mcap`, beside it).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replay at R × real time.
+    /// Replay at R × real time (without --rate or --max: real time, R = 1).
     #[arg(long, conflicts_with = "max")]
     pub rate: Option<f64>,
-    /// Replay as fast as the pipeline goes, with nothing dropped.
+    /// Replay as fast as the pipeline goes, with nothing dropped (paced by acknowledgement).
     #[arg(long)]
     pub max: bool,
 }

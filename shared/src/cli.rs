@@ -30,6 +30,8 @@ pub struct ServiceArgs {
 
 /// Sets up `tracing` to stderr (filter from `RUST_LOG`, else `default_filter`) and routes
 /// iceoryx2's own logging through it, at warning level unless `IOX2_LOG_LEVEL` says otherwise.
+/// Colours only when stderr is a terminal and `NO_COLOR` is not set: a log piped to a file or
+/// read by CI holds no escape codes.
 pub fn init_telemetry(default_filter: &str) {
     // iceoryx2 reads its level once; set it before anything touches iceoryx2.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
@@ -39,8 +41,15 @@ pub fn init_telemetry(default_filter: &str) {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(colour())
         .with_target(false)
         .try_init();
+}
+
+/// Whether stderr gets colours: a terminal, and no `NO_COLOR` (any non-empty value).
+fn colour() -> bool {
+    use std::io::IsTerminal as _;
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
 /// An error that is the user's: bad usage or bad input. Exit status 2.

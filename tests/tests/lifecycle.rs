@@ -258,6 +258,13 @@ fn a_service_that_refuses_its_input_at_start_up_is_not_restarted() {
         "retried:\n{}",
         run.stderr
     );
+    // Logs into a file (not a terminal) carry no colour codes.
+    assert!(run.stderr.contains("INFO"), "{}", run.stderr);
+    assert!(
+        !run.stderr.contains('\u{1b}'),
+        "escape codes:\n{}",
+        run.stderr
+    );
     let clean = run_bounded(
         &bin("heliwind"),
         &["clean", "--namespace", &ns],
