@@ -39,14 +39,17 @@ pub struct Acknowledger {
 }
 
 impl Acknowledger {
-    /// Acknowledges on `own` what the watermarks of `upstream` and the processed samples allow.
-    /// Each upstream subscriber has a listener: a watermark that advances wakes the service.
-    pub fn new(
-        ctx: &Context,
-        own: Topic<Progress>,
-        upstream: &[Topic<Progress>],
-    ) -> Result<Self, IpcError> {
-        let upstream = upstream
+    /// The acknowledgement of the consumer `ctx` was opened for: on its progress topic, from
+    /// the watermarks of its upstreams ([`upstream_of`]). Each upstream subscriber has a
+    /// listener: a watermark that advances wakes the service.
+    pub fn open(ctx: &Context) -> Result<Self, IpcError> {
+        let service = ctx.service();
+        let own = topics::progress_topic(service).ok_or_else(|| IpcError::Open {
+            what: "progress topic",
+            name: service.to_owned(),
+            reason: "only the four consumers acknowledge".into(),
+        })?;
+        let upstream = upstream_of(service)
             .iter()
             .map(|topic| {
                 Ok(Upstream {

@@ -10,6 +10,8 @@ use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use heliwind_shared::ipc::Context;
+use heliwind_shared::topics;
 use heliwind_tests::{Proc, bin, children_of, project_root, run_bounded, unique_namespace};
 
 fn data(name: &str) -> PathBuf {
@@ -48,7 +50,8 @@ fn alive(pid: u32) -> bool {
 }
 
 /// Starts `heliwind run` on the committed capture in `ns`, and waits (bounded) until its five
-/// services run; returns it with their pids.
+/// services run and estimates flow (so every service holds its role); returns it with their
+/// pids.
 fn start_run(ns: &str, log: &Path) -> (Proc, Vec<u32>) {
     let run = Proc::start(
         &bin("heliwind"),
@@ -69,7 +72,7 @@ fn start_run(ns: &str, log: &Path) -> (Proc, Vec<u32>) {
     loop {
         let children = children_of(run.pid());
         if children.len() == 5 {
-            return (run, children.into_values().collect());
+            break;
         }
         assert!(
             Instant::now() < deadline,
@@ -77,6 +80,14 @@ fn start_run(ns: &str, log: &Path) -> (Proc, Vec<u32>) {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    let watcher = Context::new("test-watcher", ns, None).unwrap();
+    let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();
+    while estimates.receive().unwrap().is_none() {
+        assert!(Instant::now() < deadline, "no estimate within 30 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pids = children_of(run.pid()).into_values().collect();
+    (run, pids)
 }
 
 /// Waits (bounded by `limit`) until no pid of `pids` is alive.
@@ -148,7 +159,8 @@ fn one_pipeline_per_namespace_owner_only_files_and_the_services_die_with_a_kille
         assert_eq!(mode & 0o022, 0, "{} has mode {mode:o}", f.display());
     }
 
-    // SIGKILL of the supervisor: the five go with it.
+    // SIGKILL of the supervisor: the five go with it, and the logger closes its file.
+    let killed = Instant::now();
     run.signal(libc::SIGKILL);
     run.wait_timeout(Duration::from_secs(10)).ok();
     assert!(
@@ -156,6 +168,12 @@ fn one_pipeline_per_namespace_owner_only_files_and_the_services_die_with_a_kille
         "services outlived their supervisor: {:?}",
         pids.iter().filter(|p| alive(**p)).collect::<Vec<_>>()
     );
+    eprintln!(
+        "the five services were gone {:.0} ms after the supervisor's SIGKILL",
+        killed.elapsed().as_secs_f64() * 1e3
+    );
+    let log = heliwind_shared::capture::read_capture(&dir.path().join("live.mcap"));
+    assert!(log.is_ok(), "the log is complete: {:?}", log.err());
 
     // What the killed set left is removed by `heliwind clean`.
     let clean = run_bounded(

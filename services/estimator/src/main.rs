@@ -11,7 +11,7 @@ use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake, mono_ns};
-use heliwind_shared::pacing::{self, Acknowledger};
+use heliwind_shared::pacing::Acknowledger;
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -107,11 +107,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let notch_status = ctx.subscriber(topics::FILTERED_IMU_STATUS, false)?;
     let wind = ctx.publisher(topics::ESTIMATE_WIND)?;
     let state = ctx.publisher(topics::ESTIMATE_STATE)?;
-    let ack = Acknowledger::new(
-        &ctx,
-        topics::PROGRESS_ESTIMATOR,
-        pacing::upstream_of("estimator"),
-    )?;
+    let ack = Acknowledger::open(&ctx)?;
     let mut health = HealthReporter::new(&ctx)?;
     let mut inbox = Inbox::new();
     let mut counters = HealthCounters::default();

@@ -15,7 +15,7 @@ use heliwind_shared::ipc::{
     self, Context, Flow, HealthCounters, HealthReporter, IpcError, Subscriber, Wake, mono_ns,
 };
 use heliwind_shared::messages::Message;
-use heliwind_shared::pacing::{self, Acknowledger};
+use heliwind_shared::pacing::Acknowledger;
 use heliwind_shared::topics;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::ipc as iox;
@@ -126,7 +126,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         topics::HEALTH_WIND_STATS,
         topics::HEALTH_LOGGER,
     );
-    let ack = Acknowledger::new(&ctx, topics::PROGRESS_LOGGER, pacing::upstream_of("logger"))?;
+    let ack = Acknowledger::open(&ctx)?;
     let mut health = HealthReporter::new(&ctx)?;
     let policy = LogPolicy {
         flush_interval_ns: (args.flush_interval_s.max(0.01) * 1e9) as u64,

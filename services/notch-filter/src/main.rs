@@ -10,7 +10,7 @@ use heliwind_notch_filter::{NotchConfig, NotchStage};
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake};
 use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed, notch_status};
-use heliwind_shared::pacing::{self, Acknowledger};
+use heliwind_shared::pacing::Acknowledger;
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -51,11 +51,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let filtered = ctx.publisher(topics::FILTERED_IMU)?;
     let status = ctx.publisher(topics::FILTERED_IMU_STATUS)?;
     let mut last_flags = None;
-    let ack = Acknowledger::new(
-        &ctx,
-        topics::PROGRESS_NOTCH_FILTER,
-        pacing::upstream_of("notch-filter"),
-    )?;
+    let ack = Acknowledger::open(&ctx)?;
     let mut health = HealthReporter::new(&ctx)?;
     let listeners: Vec<_> = [raw.listener(), rotor.listener()]
         .into_iter()

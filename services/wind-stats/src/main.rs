@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake};
-use heliwind_shared::pacing::{self, Acknowledger};
+use heliwind_shared::pacing::Acknowledger;
 use heliwind_shared::topics;
 use heliwind_wind_stats::config::WindStatsConfig;
 use heliwind_wind_stats::stage::WindStatsStage;
@@ -41,11 +41,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let estimates = ctx.subscriber(topics::ESTIMATE_WIND, true)?;
     let primary = ctx.publisher(topics::WIND_REPORT)?;
     let windows = ctx.publisher(topics::WIND_REPORT_WINDOWS)?;
-    let ack = Acknowledger::new(
-        &ctx,
-        topics::PROGRESS_WIND_STATS,
-        pacing::upstream_of("wind-stats"),
-    )?;
+    let ack = Acknowledger::open(&ctx)?;
     let mut health = HealthReporter::new(&ctx)?;
     let listeners: Vec<_> = estimates
         .listener()
