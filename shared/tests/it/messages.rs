@@ -1,5 +1,7 @@
-//! Every message type: struct → JSON → struct is the identity, the JSON validates against the
-//! generated schema, and a message lacking a field is rejected naming the topic and the field.
+//! Every message type: struct → JSON → struct is the identity, the generated schema types and
+//! describes every field, and a message lacking a field is rejected naming the topic and the
+//! field. That each message validates against its schema is checked by the independent Python
+//! validator (`tests/tests/schemas.rs`, and every logged message in `tests/tests/pipeline.rs`).
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -19,10 +21,6 @@ fn check<T: Message + PartialEq>(msg: T) {
         "{}",
         T::SCHEMA_NAME
     );
-    let validator = jsonschema::validator_for(&schema).unwrap();
-    if let Err(e) = validator.validate(&json) {
-        panic!("{}: {json} does not validate: {e}", T::SCHEMA_NAME);
-    }
     // Every field is typed and has a description with its unit.
     let props = schema["properties"].as_object().unwrap();
     assert_eq!(
@@ -50,7 +48,7 @@ fn arr<const N: usize>(x: &[f64]) -> [f64; N] {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
     #[test]
-    fn every_message_round_trips_and_validates(
+    fn every_message_round_trips_and_its_schema_describes_it(
         t in 0u64..(1u64 << 53), seq in 0u64..(1u64 << 53), ingest in 0u64..(1u64 << 53),
         x in proptest::collection::vec(-1e6f64..1e6, 1..8), k in 0u32..64,
     ) {
@@ -87,8 +85,6 @@ fn non_finite_floats_travel_as_null_and_come_back_as_nan() {
     };
     let json = serde_json::to_value(imu).unwrap();
     assert_eq!(json["gyro_radps"], serde_json::json!([null, 1.0, null]));
-    let validator = jsonschema::validator_for(&Imu::schema_json()).unwrap();
-    assert!(validator.is_valid(&json));
     let back: Imu = serde_json::from_value(json).unwrap();
     assert!(back.gyro_radps[0].is_nan() && back.gyro_radps[2].is_nan());
 }
