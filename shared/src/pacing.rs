@@ -91,14 +91,13 @@ impl Acknowledger {
 
     /// After the batch: acknowledges the later of `horizon` (from [`Acknowledger::horizon`]) and
     /// `processed`, the latest input processed (its `t_ns` and `ingest_ns`), if that is further
-    /// than before; `count` is the number of inputs processed since start. Returns what is
-    /// acknowledged now.
+    /// than before; `count` is the number of inputs processed since start.
     pub fn acknowledge(
         &self,
         horizon: Option<u64>,
         processed: Option<(u64, u64)>,
         count: u64,
-    ) -> Result<Option<u64>, IpcError> {
+    ) -> Result<(), IpcError> {
         // `Option`'s order puts `None` first: the later of the two that are known.
         let t = horizon.max(processed.map(|(t, _)| t));
         if let Some(t) = t
@@ -112,7 +111,7 @@ impl Acknowledger {
             })?;
             self.acknowledged.set(Some(t));
         }
-        Ok(self.acknowledged.get())
+        Ok(())
     }
 }
 

@@ -34,14 +34,14 @@ pub struct Proc {
 
 impl Proc {
     /// Starts `program` with `args`; stdout is captured line by line, stderr inherited.
-    pub fn start(program: &Path, args: &[&str]) -> std::io::Result<Proc> {
+    pub fn start<S: AsRef<std::ffi::OsStr>>(program: &Path, args: &[S]) -> std::io::Result<Proc> {
         Proc::start_with(program, args, &[])
     }
 
     /// Like [`Proc::start`], with extra environment variables.
-    pub fn start_with(
+    pub fn start_with<S: AsRef<std::ffi::OsStr>>(
         program: &Path,
-        args: &[&str],
+        args: &[S],
         env: &[(&str, &str)],
     ) -> std::io::Result<Proc> {
         let mut cmd = Command::new(program);
@@ -195,6 +195,27 @@ pub fn run_bounded<S: AsRef<std::ffi::OsStr>>(
         stdout: read(&mut out),
         stderr: read(&mut err),
     }
+}
+
+/// `heliwind replay CAPTURE --vehicle VEHICLE --max --out LOG`'s arguments.
+pub fn replay_max_args(capture: &Path, vehicle: &Path, log: &Path) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = vec!["replay".into(), capture.into()];
+    args.extend(["--vehicle".into(), vehicle.into(), "--max".into()]);
+    args.extend(["--out".into(), log.into()]);
+    args
+}
+
+/// `heliwind run --namespace NS --capture CAPTURE --vehicle VEHICLE --out LOG`'s arguments.
+pub fn run_args(ns: &str, capture: &Path, vehicle: &Path, log: &Path) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = vec!["run".into(), "--namespace".into(), ns.into()];
+    args.extend(["--capture".into(), capture.into()]);
+    args.extend([
+        "--vehicle".into(),
+        vehicle.into(),
+        "--out".into(),
+        log.into(),
+    ]);
+    args
 }
 
 /// Rewrites the capture `source` into `out` through `edit`, called with each record's topic,

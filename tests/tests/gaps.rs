@@ -13,7 +13,9 @@ use std::time::{Duration, Instant};
 
 use heliwind_shared::capture::{AnyMessage, Capture, read_capture};
 use heliwind_shared::messages::Health;
-use heliwind_tests::{Proc, bin, children_of, edited_capture, project_root, run_bounded};
+use heliwind_tests::{
+    Proc, bin, children_of, edited_capture, project_root, replay_max_args, run_bounded,
+};
 
 const SECOND_NS: u64 = 1_000_000_000;
 
@@ -52,16 +54,7 @@ fn first_t_ns() -> u64 {
 /// Replays `capture` with `--max`; the log and everything the command printed.
 fn replay(capture: &Path) -> (Capture, String) {
     let log = capture.with_file_name("log.mcap");
-    let vehicle = data("r50-60kg.toml");
-    let args = [
-        "replay".as_ref(),
-        capture.as_os_str(),
-        "--vehicle".as_ref(),
-        vehicle.as_os_str(),
-        "--max".as_ref(),
-        "--out".as_ref(),
-        log.as_os_str(),
-    ];
+    let args = replay_max_args(capture, &data("r50-60kg.toml"), &log);
     let ran = run_bounded(&bin("heliwind"), &args, Duration::from_secs(240));
     assert_eq!(ran.code, Some(0), "the replay failed:\n{}", ran.output());
     assert!(
@@ -235,21 +228,8 @@ fn a_replay_that_loses_data_says_so_and_fails() {
 
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.mcap");
-    let capture = data("paper-closed-30s.mcap");
-    let vehicle = data("r50-60kg.toml");
-    let mut replay = Proc::start(
-        &bin("heliwind"),
-        &[
-            "replay",
-            capture.to_str().unwrap(),
-            "--vehicle",
-            vehicle.to_str().unwrap(),
-            "--max",
-            "--out",
-            log.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
+    let args = replay_max_args(&data("paper-closed-30s.mcap"), &data("r50-60kg.toml"), &log);
+    let mut replay = Proc::start(&bin("heliwind"), &args).unwrap();
     // The replay's private namespace; the first estimate says the estimator is in the flow.
     let watcher = Context::new("test-watcher", &format!("hwr{}", replay.pid()), None).unwrap();
     let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();

@@ -21,7 +21,7 @@ use heliwind_shared::capture::{AnyMessage, read_capture};
 use heliwind_shared::messages::{WindEstimate, WindReport};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
-use heliwind_tests::{bin, project_root, run_bounded};
+use heliwind_tests::{bin, project_root, replay_max_args, run_bounded};
 use heliwind_wind_stats::{WindStatsConfig, WindStatsStage};
 
 fn data(name: &str) -> PathBuf {
@@ -160,17 +160,7 @@ fn computed_report(r: &WindReport) -> WindReport {
 fn the_five_processes_reproduce_the_stages_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.mcap");
-    let capture = data(CAPTURE);
-    let vehicle = data(VEHICLE);
-    let args = [
-        "replay".as_ref(),
-        capture.as_os_str(),
-        "--vehicle".as_ref(),
-        vehicle.as_os_str(),
-        "--max".as_ref(),
-        "--out".as_ref(),
-        log.as_os_str(),
-    ];
+    let args = replay_max_args(&data(CAPTURE), &data(VEHICLE), &log);
     let ran = run_bounded(&bin("heliwind"), &args, Duration::from_secs(240));
     assert_eq!(ran.code, Some(0), "{}", ran.output());
     let log = read_capture(&log).unwrap();

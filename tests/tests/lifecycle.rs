@@ -12,7 +12,9 @@ use std::time::{Duration, Instant};
 
 use heliwind_shared::ipc::Context;
 use heliwind_shared::topics;
-use heliwind_tests::{Proc, bin, children_of, project_root, run_bounded, unique_namespace};
+use heliwind_tests::{
+    Proc, bin, children_of, project_root, run_args, run_bounded, unique_namespace,
+};
 
 fn data(name: &str) -> PathBuf {
     project_root().join("tests/data").join(name)
@@ -53,21 +55,13 @@ fn alive(pid: u32) -> bool {
 /// services run and estimates flow (so every service holds its role); returns it with their
 /// pids.
 fn start_run(ns: &str, log: &Path) -> (Proc, Vec<u32>) {
-    let run = Proc::start(
-        &bin("heliwind"),
-        &[
-            "run",
-            "--namespace",
-            ns,
-            "--capture",
-            data("paper-closed-30s.mcap").to_str().unwrap(),
-            "--vehicle",
-            data("r50-60kg.toml").to_str().unwrap(),
-            "--out",
-            log.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
+    let args = run_args(
+        ns,
+        &data("paper-closed-30s.mcap"),
+        &data("r50-60kg.toml"),
+        log,
+    );
+    let run = Proc::start(&bin("heliwind"), &args).unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let children = children_of(run.pid());

@@ -14,7 +14,7 @@ use std::time::Duration;
 use heliwind_shared::capture::{Capture, read_capture};
 use heliwind_shared::messages::{Imu, NotchStatus, TruthWind, WindEstimate, notch_status, status};
 use heliwind_shared::vehicle::DEFAULT_VEHICLE_TOML;
-use heliwind_tests::{bin, project_root, run_bounded};
+use heliwind_tests::{bin, project_root, replay_max_args, run_bounded};
 
 /// Runs `heliwind ARGS`, bounded by `timeout`; returns (status code, stdout + stderr).
 fn heliwind(args: &[&str], timeout: Duration) -> (Option<i32>, String) {
@@ -116,19 +116,13 @@ fn sim_and_replay(dir: &Path, scenario: &str, replay_vehicle: Option<&Path>) -> 
     );
     let log = dir.join(format!("{scenario}.log.mcap"));
     let vehicle = replay_vehicle.unwrap_or(no_rotor.as_path());
-    let (code, out) = heliwind(
-        &[
-            "replay",
-            capture.to_str().unwrap(),
-            "--vehicle",
-            vehicle.to_str().unwrap(),
-            "--max",
-            "--out",
-            log.to_str().unwrap(),
-        ],
+    let ran = run_bounded(
+        &bin("heliwind"),
+        &replay_max_args(&capture, vehicle, &log),
         Duration::from_secs(180),
     );
-    assert_eq!(code, Some(0), "{out}");
+    let out = ran.output();
+    assert_eq!(ran.code, Some(0), "{out}");
     (read_capture(&log).unwrap(), out)
 }
 

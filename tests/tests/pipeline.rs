@@ -14,32 +14,18 @@ use heliwind_shared::capture::{
 };
 use heliwind_shared::messages::{Imu, WindEstimate};
 use heliwind_tests::{
-    Proc, bin, children_of, edited_capture, project_root, python, run_bounded, unique_namespace,
+    Proc, bin, children_of, edited_capture, project_root, python, replay_max_args, run_args,
+    run_bounded, unique_namespace,
 };
 
 fn data(name: &str) -> PathBuf {
     project_root().join("tests/data").join(name)
 }
 
-/// Runs `heliwind ARGS`, bounded by `timeout`; returns (status code, stdout, stderr).
-fn heliwind(args: &[&str], timeout: Duration) -> (Option<i32>, String, String) {
-    let ran = run_bounded(&bin("heliwind"), args, timeout);
-    (ran.code, ran.stdout, ran.stderr)
-}
-
 fn replay(capture: &Path, log: &Path) -> (Option<i32>, String, String) {
-    heliwind(
-        &[
-            "replay",
-            capture.to_str().unwrap(),
-            "--vehicle",
-            data("r50-60kg.toml").to_str().unwrap(),
-            "--max",
-            "--out",
-            log.to_str().unwrap(),
-        ],
-        Duration::from_secs(180),
-    )
+    let args = replay_max_args(capture, &data("r50-60kg.toml"), log);
+    let ran = run_bounded(&bin("heliwind"), &args, Duration::from_secs(180));
+    (ran.code, ran.stdout, ran.stderr)
 }
 
 fn estimates(log: &Capture) -> Vec<WindEstimate> {
@@ -298,21 +284,13 @@ fn under_heliwind_run_each_killed_service_is_restarted_and_estimates_resume() {
     let dir = tempfile::tempdir().unwrap();
     let ns = unique_namespace("run");
     let log = dir.path().join("live.mcap");
-    let supervisor = Proc::start(
-        &bin("heliwind"),
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--capture",
-            data("paper-closed-30s.mcap").to_str().unwrap(),
-            "--vehicle",
-            data("r50-60kg.toml").to_str().unwrap(),
-            "--out",
-            log.to_str().unwrap(),
-        ],
-    )
-    .unwrap();
+    let args = run_args(
+        &ns,
+        &data("paper-closed-30s.mcap"),
+        &data("r50-60kg.toml"),
+        &log,
+    );
+    let supervisor = Proc::start(&bin("heliwind"), &args).unwrap();
     let watcher = Context::new("test-watcher", &ns, None).unwrap();
     let estimates = watcher.subscriber(topics::ESTIMATE_WIND, false).unwrap();
     // Every estimate time the watcher saw, in arrival order, and the latest ingest stamp (the
