@@ -84,10 +84,23 @@ pub struct RunArgs {
     /// Pipeline configuration file (a table per service: notch-filter, estimator, wind-stats).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// sensor-bridge's source: a capture played at real time. Without it no sensor-bridge is
-    /// started and the raw topics are expected from another publisher in the namespace.
-    #[arg(long)]
+    /// sensor-bridge's source: a capture played at real time. Without it (and without
+    /// `--mavlink`) no sensor-bridge is started and the raw topics are expected from another
+    /// publisher in the namespace.
+    #[arg(long, conflicts_with = "mavlink")]
     pub capture: Option<PathBuf>,
+    /// sensor-bridge's source: the autopilot over MAVLink (`udpin:0.0.0.0:14550`,
+    /// `udpout:HOST:PORT`, `tcp:HOST:PORT`, `serial:/dev/ttyS1:921600`, …); the vehicle file's
+    /// `[mavlink]` table maps its outputs to the controls.
+    #[arg(long)]
+    pub mavlink: Option<String>,
+    /// Send the wind to a ground station over MAVLink (service heliwind-downlink): `WIND_COV`
+    /// at 5 Hz, `NAMED_VALUE_FLOAT`s with each report.
+    #[arg(long)]
+    pub downlink: Option<String>,
+    /// With `--downlink`: also ArduPilot's `WIND` (168) with each report.
+    #[arg(long, requires = "downlink")]
+    pub ardupilot_wind: bool,
     /// Where the logger writes.
     #[arg(long, default_value = "heliwind-log.mcap")]
     pub out: PathBuf,
@@ -315,6 +328,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         config: a.config,
         namespace: a.namespace,
         capture: a.capture,
+        mavlink: a.mavlink,
+        downlink: a.downlink,
+        ardupilot_wind: a.ardupilot_wind,
         out: a.out,
         vehicle: a.vehicle,
     })

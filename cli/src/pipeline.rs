@@ -613,6 +613,12 @@ pub struct LivePlan {
     /// sensor-bridge is started: the raw topics come from a publisher of the integrator's own
     /// in the same namespace.
     pub capture: Option<PathBuf>,
+    /// sensor-bridge's source instead of a capture: the autopilot's MAVLink link.
+    pub mavlink: Option<String>,
+    /// The ground station's MAVLink link (starts heliwind-downlink).
+    pub downlink: Option<String>,
+    /// heliwind-downlink also sends ArduPilot's `WIND`.
+    pub ardupilot_wind: bool,
     /// The log.
     pub out: PathBuf,
     /// Vehicle-model file.
@@ -655,6 +661,18 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         }
         match name {
             "logger" => a.extend(["--out".into(), plan.out.display().to_string()]),
+            "sensor-bridge" if plan.mavlink.is_some() => {
+                a.extend(["--mavlink".into(), plan.mavlink.clone().unwrap_or_default()]);
+                if let Some(v) = &plan.vehicle {
+                    a.extend(["--vehicle".into(), v.display().to_string()]);
+                }
+            }
+            "downlink" => {
+                a.extend(["--to".into(), plan.downlink.clone().unwrap_or_default()]);
+                if plan.ardupilot_wind {
+                    a.push("--ardupilot-wind".into());
+                }
+            }
             "sensor-bridge" => a.extend([
                 "--capture".into(),
                 plan.capture
@@ -678,9 +696,14 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         "estimator",
         "notch-filter",
         "sensor-bridge",
+        "downlink",
     ]
     .into_iter()
-    .filter(|name| *name != "sensor-bridge" || plan.capture.is_some())
+    .filter(|name| match *name {
+        "sensor-bridge" => plan.capture.is_some() || plan.mavlink.is_some(),
+        "downlink" => plan.downlink.is_some(),
+        _ => true,
+    })
     .map(|name| Supervised {
         name,
         args: args_of(name),
@@ -693,7 +716,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
     })
     .collect();
     let mut refused = None;
-    if plan.capture.is_none() {
+    if plan.capture.is_none() && plan.mavlink.is_none() {
         tracing::info!(
             "no --capture: the raw topics are expected from another publisher in the namespace"
         );
@@ -704,7 +727,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
             if let Some(child) = &mut s.child
                 && let Ok(Some(status)) = child.try_wait()
             {
-                if s.name == "sensor-bridge" && status.success() {
+                if s.name == "sensor-bridge" && plan.capture.is_some() && status.success() {
                     tracing::info!("sensor-bridge reached the end of its capture");
                     s.child = None;
                     s.done = true;

@@ -527,6 +527,12 @@ pub mod health_status {
     pub const VIBRATION_NONE_FOUND: u32 = 2;
     /// notch-filter: cross-check failed, a measured vibration line is far from every notch.
     pub const VIBRATION_MISMATCH: u32 = 4;
+    /// sensor-bridge (`--mavlink`): no packet from the autopilot for longer than its
+    /// `--silence-ms` (500 ms by default).
+    pub const LINK_SILENT: u32 = 8;
+    /// heliwind-downlink: the latest send to the ground station failed (nobody listening, no
+    /// route); the pipeline is not affected.
+    pub const DOWNLINK_FAILING: u32 = 16;
 }
 
 /// Measured main-rotor speed (`/sensors/rotor`; a heliwind extension of the contract).

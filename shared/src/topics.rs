@@ -32,13 +32,15 @@ use crate::messages::{
     RotorSpeed, TruthState, TruthWind, WindEstimate, WindReport,
 };
 
-/// The services of the pipeline, by their short name (`heliwind-<name>` is the binary).
-pub const SERVICES: [&str; 5] = [
+/// The services of the pipeline, by their short name (`heliwind-<name>` is the binary); the
+/// last, `downlink`, runs only when the wind goes out to a ground station (`run --downlink`).
+pub const SERVICES: [&str; 6] = [
     "sensor-bridge",
     "notch-filter",
     "estimator",
     "wind-stats",
     "logger",
+    "downlink",
 ];
 
 /// iceoryx2 settings of a topic.
@@ -150,11 +152,11 @@ topics! {
     /// What the notch filter knows of the vibration lines: searching or located (extension).
     FILTERED_IMU_STATUS: NotchStatus = "/filtered/imu/status", 1.0 Hz, "notch-filter" -> ["estimator", "logger"], buffer 64;
     /// The wind estimate, once per filter step.
-    ESTIMATE_WIND: WindEstimate = "/estimate/wind", 200.0 Hz, "estimator" -> ["wind-stats", "logger"], buffer 2048;
+    ESTIMATE_WIND: WindEstimate = "/estimate/wind", 200.0 Hz, "estimator" -> ["wind-stats", "logger", "downlink"], buffer 2048;
     /// The estimator's full state.
     ESTIMATE_STATE: EstimatorState = "/estimate/state", 200.0 Hz, "estimator" -> ["logger"], buffer 2048;
     /// Sustained wind and turbulence over the primary window.
-    WIND_REPORT: WindReport = "/wind/report", 1.0 Hz, "wind-stats" -> ["logger"], buffer 64;
+    WIND_REPORT: WindReport = "/wind/report", 1.0 Hz, "wind-stats" -> ["logger", "downlink"], buffer 64;
     /// Reports of every configured window (extension).
     WIND_REPORT_WINDOWS: WindReport = "/wind/report/windows", 4.0 Hz, "wind-stats" -> ["logger"], buffer 256;
     /// Health of sensor-bridge.
@@ -167,6 +169,8 @@ topics! {
     HEALTH_WIND_STATS: Health = "/health/wind-stats", 1.0 Hz, "wind-stats" -> ["logger"], buffer 64;
     /// Health of the logger.
     HEALTH_LOGGER: Health = "/health/logger", 1.0 Hz, "logger" -> ["logger"], buffer 64;
+    /// heliwind-downlink's health.
+    HEALTH_DOWNLINK: Health = "/health/downlink", 1.0 Hz, "downlink" -> ["logger"], buffer 64;
     /// How far sensor-bridge has published everything: the time just before its next sample
     /// (extension; see [`crate::pacing`]).
     PIPELINE_WATERMARK: Progress = "/pipeline/watermark", 200.0 Hz, "sensor-bridge" -> ["notch-filter", "estimator", "logger"], buffer 2048;
@@ -199,6 +203,7 @@ pub fn health_topic(service: &str) -> Option<Topic<Health>> {
         "estimator" => Some(HEALTH_ESTIMATOR),
         "wind-stats" => Some(HEALTH_WIND_STATS),
         "logger" => Some(HEALTH_LOGGER),
+        "downlink" => Some(HEALTH_DOWNLINK),
         _ => None,
     }
 }

@@ -18,6 +18,10 @@ use serde::Deserialize;
 
 use crate::config::{self, ConfigError};
 
+pub mod mavlink;
+
+use mavlink::{MavlinkMap, RawMavlink};
+
 /// Number of states of the linear model, `[U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s]`.
 pub const STATES: usize = 13;
 /// Number of controls, `[δped δlat δlon δcol]`.
@@ -154,6 +158,8 @@ pub struct Vehicle {
     pub trim_current: Option<Trim>,
     /// Rotor data, if given.
     pub rotor: Option<Rotor>,
+    /// How the autopilot reports the inputs over MAVLink, if given ([`mavlink`]).
+    pub mavlink: Option<MavlinkMap>,
     /// A (13×13), row-major, SI.
     pub a: [[f64; STATES]; STATES],
     /// B (13×4), row-major, SI per control unit.
@@ -174,6 +180,7 @@ struct RawVehicle {
     trim: RawTrim,
     trim_current: Option<RawTrim>,
     rotor: Option<RawRotor>,
+    mavlink: Option<RawMavlink>,
     linear: RawLinear,
 }
 
@@ -377,6 +384,7 @@ impl Vehicle {
                 })
             }
         };
+        let mavlink = raw.mavlink.map(|m| m.validate(file)).transpose()?;
         let a = matrix::<STATES>(file, "linear.a", &raw.linear.a)?;
         let b = matrix::<CONTROLS>(file, "linear.b", &raw.linear.b)?;
         let delay_s = fixed::<CONTROLS>(file, "linear.delay_s", &raw.linear.delay_s)?;
@@ -404,6 +412,7 @@ impl Vehicle {
             trim,
             trim_current,
             rotor,
+            mavlink,
             a,
             b,
             delay_s,

@@ -1,4 +1,4 @@
-//! Each of the five service binaries alone: it starts, opens its ports, publishes
+//! Each of the six service binaries alone: it starts, opens its ports, publishes
 //! `/health/<service>` at 1 Hz and exits 0 within a second of SIGTERM.
 
 // Test code: a failed unwrap is a failed test.
@@ -40,6 +40,8 @@ fn every_service_publishes_health_at_1_hz_and_stops_cleanly_on_sigterm() {
                 .map(String::from),
             ),
             "logger" => args.extend(["--out".to_string(), log.display().to_string()]),
+            // A ground station port that nobody listens on: the downlink runs all the same.
+            "downlink" => args.extend(["--to".to_string(), "udpout:127.0.0.1:9".into()]),
             _ => {}
         }
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -88,6 +90,7 @@ fn every_binary_answers_help() {
         "heliwind-estimator",
         "heliwind-wind-stats",
         "heliwind-logger",
+        "heliwind-downlink",
     ] {
         let out = std::process::Command::new(bin(name))
             .arg("--help")

@@ -125,6 +125,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         topics::HEALTH_ESTIMATOR,
         topics::HEALTH_WIND_STATS,
         topics::HEALTH_LOGGER,
+        topics::HEALTH_DOWNLINK,
     );
     let ack = Acknowledger::open(&ctx)?;
     let mut health = HealthReporter::new(&ctx)?;

@@ -1,5 +1,6 @@
-//! `heliwind-sensor-bridge`: validates raw samples from a capture and publishes them into the
-//! pipeline, at real time × rate or as fast as the pipeline absorbs them (`--max`).
+//! `heliwind-sensor-bridge`: validates raw samples and publishes them into the pipeline — from
+//! a capture, at real time × rate or as fast as the pipeline absorbs them (`--max`), or live
+//! from the autopilot over MAVLink (`--mavlink`).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -27,8 +28,25 @@ struct Args {
     #[command(flatten)]
     service: ServiceArgs,
     /// The MCAP capture to publish.
-    #[arg(long)]
-    capture: PathBuf,
+    #[arg(long, required_unless_present = "mavlink")]
+    capture: Option<PathBuf>,
+    /// Live input from the autopilot over MAVLink instead of a capture: `udpin:ADDR:PORT`,
+    /// `udpout:HOST:PORT`, `tcp:HOST:PORT` (or `tcpout:`), `tcpin:ADDR:PORT`,
+    /// `serial:DEVICE:BAUD`.
+    #[arg(long, conflicts_with_all = ["capture", "max", "rate", "follow_clock"])]
+    mavlink: Option<String>,
+    /// Vehicle-model file: its `[mavlink]` table maps the autopilot's outputs to the controls,
+    /// its air density stands in where the autopilot sends no static pressure (`--mavlink`
+    /// only; built-in R-50 when absent).
+    #[arg(long, requires = "mavlink")]
+    vehicle: Option<PathBuf>,
+    /// The link is reported silent after this long without a packet, ms (`--mavlink` only).
+    #[arg(long, default_value_t = 500)]
+    silence_ms: u64,
+    /// Each MAVLink sample is held this long (vehicle time, behind the newest IMU sample) so
+    /// that samples that arrive out of order go out in time order, ms (0: as they come).
+    #[arg(long, default_value_t = 25)]
+    reorder_ms: u64,
     /// Publish at R × real time (default 1).
     #[arg(long, conflicts_with = "max")]
     rate: Option<f64>,
@@ -96,6 +114,19 @@ struct Watermark {
 }
 
 impl Watermark {
+    /// Says that every sample up to `t_ns` is published (a live source: what has arrived).
+    fn announce_at(&mut self, t_ns: u64) -> Result<(), IpcError> {
+        if self.last.is_some_and(|l| t_ns <= l) {
+            return Ok(());
+        }
+        self.port.publish(Progress {
+            t_ns,
+            ..Default::default()
+        })?;
+        self.last = Some(t_ns);
+        Ok(())
+    }
+
     /// Says that every sample before `next` (the stream's next unpublished sample, `None` at
     /// the end) is published; `last_t` is the stream's last sample time.
     fn announce(&mut self, next: Option<&Sample>, last_t: u64) -> Result<(), IpcError> {
@@ -166,6 +197,8 @@ impl Ports {
     }
 }
 
+mod live;
+
 fn main() -> ExitCode {
     let args = Args::parse();
     init_telemetry(&args.service.log);
@@ -180,13 +213,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         .filter(|s| !s.is_empty())
         .cloned()
         .collect();
-    let file = args.capture.display().to_string();
-    let capture = read_capture(&args.capture)?;
-    let offset: [f64; 3] = args
-        .ins_offset_m
-        .as_slice()
-        .try_into()
-        .map_err(|_| BadInput("--ins-offset-m needs three numbers".into()))?;
+    let Some(capture_path) = args.capture.clone() else {
+        return live::run(&args);
+    };
+    let file = capture_path.display().to_string();
+    let capture = read_capture(&capture_path)?;
+    let offset = ins_offset(&args)?;
     let stream = source::from_capture(&capture, &file, offset, &mut Validator::default())?;
     if stream.samples.is_empty() {
         bail!(BadInput(format!("{file}: no valid samples to publish")));
@@ -265,6 +297,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         None => println!("{summary}"),
     }
     Ok(())
+}
+
+/// `--ins-offset-m`.
+fn ins_offset(args: &Args) -> Result<[f64; 3], BadInput> {
+    args.ins_offset_m
+        .as_slice()
+        .try_into()
+        .map_err(|_| BadInput("--ins-offset-m needs three numbers".into()))
 }
 
 /// Waits until every raw topic has the subscribers the paced consumers open, and every paced

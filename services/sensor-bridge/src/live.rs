@@ -1,0 +1,317 @@
+//! `--mavlink`: the live source. A reader thread blocks on the link and hands each decoded
+//! message through a bounded queue to the main loop, which maps it ([`Mapper`]), validates it
+//! and publishes it; the main loop also says when the link goes silent, sends a HEARTBEAT once a
+//! second (a `udpout`/`tcp` peer learns where to send from it) and publishes health.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError, SyncSender};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, bail};
+use heliwind_sensor_bridge::mavlink::{LinkStats, Mapper, Reorder};
+use heliwind_sensor_bridge::source::{self, REPUBLISHED, Sample};
+use heliwind_sensor_bridge::validate::Validator;
+use heliwind_shared::capture::AnyMessage;
+use heliwind_shared::cli::BadInput;
+use heliwind_shared::ipc::{self, Context, HealthCounters, HealthReporter, mono_ns};
+use heliwind_shared::messages::health_status;
+use heliwind_shared::vehicle::Vehicle;
+use mavlink::dialects::ardupilotmega::{
+    HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType,
+};
+use mavlink::error::MessageReadError;
+use mavlink::{MavConnection, MavHeader};
+
+use super::{Args, Ports, WATERMARK_EVERY_NS, ins_offset};
+
+/// Messages in flight between the reader thread and the main loop (seconds of a fast link).
+const QUEUE: usize = 4096;
+/// This component's identity on the link: an onboard computer of system 1.
+const SYSTEM_ID: u8 = 1;
+const COMPONENT_ID: u8 = 191;
+
+/// What the reader thread hands over. The queue's slots are allocated once, each the size of
+/// the largest message: boxing the message would allocate per packet.
+#[allow(clippy::large_enum_variant)]
+enum Received {
+    Message(MavHeader, MavMessage),
+    /// A frame that did not decode (bad checksum, unknown message, truncated).
+    Undecodable,
+    /// The link failed for good (a TCP peer that closed, a serial device that went away).
+    Failed(String),
+}
+
+type Link = Arc<mavlink::Connection<MavMessage>>;
+
+/// `tcp:` is the common spelling of a TCP client; the crate calls it `tcpout:`.
+fn address_of(connection: &str) -> String {
+    match connection.strip_prefix("tcp:") {
+        Some(rest) => format!("tcpout:{rest}"),
+        None => connection.to_owned(),
+    }
+}
+
+pub(super) fn run(args: &Args) -> anyhow::Result<()> {
+    let connection = args.mavlink.as_deref().unwrap_or_default();
+    let vehicle = Vehicle::load_or_default(args.vehicle.as_deref())?;
+    let offset = ins_offset(args)?;
+    if vehicle.mavlink.is_none() {
+        tracing::warn!(
+            "the vehicle file has no [mavlink] table: no controls are taken from MAVLink (/fcs/controls must come from another publisher)"
+        );
+    }
+    let address = address_of(connection);
+    mavlink::ConnectionAddress::parse_address(&address)
+        .map_err(|e| BadInput(format!("--mavlink {connection}: {e}")))?;
+    let link: Link = Arc::new(
+        mavlink::connect::<MavMessage>(&address)
+            .with_context(|| format!("opening the MAVLink link {connection}"))?,
+    );
+    let ctx = Context::new(
+        "sensor-bridge",
+        &args.service.namespace,
+        args.service.iox2_config.as_deref(),
+    )?;
+    let ports = Ports::open(&ctx)?;
+    let mut health = HealthReporter::new(&ctx)?;
+    let (tx, rx) = mpsc::sync_channel(QUEUE);
+    let overflowed = Arc::new(AtomicU64::new(0));
+    spawn_reader(Arc::clone(&link), tx, Arc::clone(&overflowed))?;
+    tracing::info!(%connection, "reading the autopilot's MAVLink stream");
+
+    let mut mapper = Mapper::new(vehicle.mavlink.clone(), vehicle.air_density_kgpm3);
+    let mut reorder = Reorder::new(args.reorder_ms * 1_000_000);
+    let mut outlet = Outlet {
+        ports,
+        validator: Validator::default(),
+        counters: HealthCounters::default(),
+        published: [0; REPUBLISHED.len()],
+        rejected: BTreeMap::new(),
+    };
+    let silence = Duration::from_millis(args.silence_ms);
+    // With no packet for the hold span, what is held goes out: the link paused.
+    let hold = Duration::from_millis(args.reorder_ms);
+    let mut last_packet = Instant::now();
+    // Silent until the first packet: said in health from the start, logged once after the
+    // silence limit, but not counted as a silence of the link.
+    let mut silent = true;
+    let mut heard = false;
+    let mut waited = false;
+    let mut silences = 0u64;
+    outlet.counters.status |= health_status::LINK_SILENT;
+    let mut next_heartbeat = Instant::now();
+    let started = Instant::now();
+    while !ipc::signals::stop_requested() {
+        let received = match rx.recv_timeout(Duration::from_millis(5)) {
+            Ok(r) => Some(r),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => bail!("the MAVLink reader stopped"),
+        };
+        match received {
+            Some(Received::Message(header, message)) => {
+                last_packet = Instant::now();
+                if silent {
+                    silent = false;
+                    outlet.counters.status &= !health_status::LINK_SILENT;
+                    if heard {
+                        tracing::info!(%connection, "the MAVLink link is back");
+                    } else {
+                        tracing::info!(%connection, "the first MAVLink packet arrived");
+                    }
+                    heard = true;
+                    health.publish(&outlet.counters, mono_ns())?;
+                }
+                if let Some(mut sample) = mapper.on_message(&header, &message) {
+                    if let AnyMessage::Ins(ins) = &mut sample.message {
+                        source::correct_ins_lever_arm(ins, mapper.gyro_radps(), offset);
+                    }
+                    if let Some(oldest) = reorder.push(sample) {
+                        outlet.publish(&oldest)?;
+                    }
+                }
+                while let Some(sample) = reorder.pop_ready() {
+                    outlet.publish(&sample)?;
+                }
+            }
+            Some(Received::Undecodable) => mapper.undecodable(),
+            Some(Received::Failed(why)) => bail!("the MAVLink link {connection} failed: {why}"),
+            None => {}
+        }
+        if last_packet.elapsed() >= hold {
+            while let Some(sample) = reorder.pop_any() {
+                outlet.publish(&sample)?;
+            }
+        }
+        if !silent && last_packet.elapsed() >= silence {
+            silent = true;
+            silences += 1;
+            outlet.counters.status |= health_status::LINK_SILENT;
+            tracing::warn!(%connection, silent_ms = args.silence_ms, "the MAVLink link is silent");
+            health.publish(&outlet.counters, mono_ns())?;
+        }
+        if !heard && !waited && started.elapsed() >= silence {
+            waited = true;
+            tracing::info!(%connection, "no MAVLink packet yet: waiting for the autopilot");
+        }
+        let stats = mapper.stats();
+        outlet.counters.received = stats.packets;
+        outlet.counters.dropped = stats.lost;
+        if Instant::now() >= next_heartbeat {
+            next_heartbeat += Duration::from_secs(1);
+            send_heartbeat(&link);
+        }
+        health.tick(&outlet.counters)?;
+    }
+    while let Some(sample) = reorder.pop_any() {
+        outlet.publish(&sample)?;
+    }
+    health.publish(&outlet.counters, mono_ns())?;
+    health.stopping();
+    let stats = mapper.stats();
+    let mut summary = summary(
+        connection,
+        &stats,
+        &outlet.published,
+        &outlet.rejected,
+        silences,
+        started,
+    );
+    summary["queue_overflow"] = overflowed.load(Ordering::Relaxed).into();
+    match &args.summary {
+        Some(path) => std::fs::write(path, summary.to_string())
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => println!("{summary}"),
+    }
+    Ok(())
+}
+
+/// Where mapped samples go: validated, published, counted.
+struct Outlet {
+    ports: Ports,
+    validator: Validator,
+    counters: HealthCounters,
+    published: [u64; REPUBLISHED.len()],
+    rejected: BTreeMap<(&'static str, &'static str), u64>,
+}
+
+impl Outlet {
+    fn publish(&mut self, sample: &Sample) -> anyhow::Result<()> {
+        if let Err(reason) = self.validator.check(sample.topic, &sample.message) {
+            self.counters.rejected += 1;
+            *self
+                .rejected
+                .entry((sample.topic, reason.name()))
+                .or_insert(0) += 1;
+            return Ok(());
+        }
+        self.ports.publish(sample)?;
+        if let Some(k) = REPUBLISHED.iter().position(|t| *t == sample.topic) {
+            self.published[k] += 1;
+        }
+        let t = sample.message.t_ns();
+        self.counters.t_ns = self.counters.t_ns.max(t);
+        self.counters.published += 1;
+        // Every sample up to this one is out (they leave in time order).
+        let quiet = self
+            .ports
+            .watermark
+            .last
+            .is_none_or(|w| t >= w.saturating_add(WATERMARK_EVERY_NS));
+        if quiet {
+            self.ports.watermark.announce_at(t)?;
+        }
+        Ok(())
+    }
+}
+
+fn summary(
+    connection: &str,
+    stats: &LinkStats,
+    published: &[u64],
+    rejected: &BTreeMap<(&'static str, &'static str), u64>,
+    silences: u64,
+    started: Instant,
+) -> serde_json::Value {
+    serde_json::json!({
+        "mavlink": connection,
+        "packets": stats.packets,
+        "lost": stats.lost,
+        "duplicated": stats.duplicated,
+        "reordered": stats.reordered,
+        "clock_resets": stats.clock_resets,
+        "ignored": stats.ignored,
+        "ins_unpaired": stats.ins_unpaired,
+        "undecodable": stats.undecodable,
+        "silences": silences,
+        "published": REPUBLISHED.iter().zip(published).filter(|(_, n)| **n > 0).map(|(t, n)| (t.to_string(), *n)).collect::<BTreeMap<_, _>>(),
+        "published_total": published.iter().sum::<u64>(),
+        "rejected": rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
+        "rejected_total": rejected.values().sum::<u64>(),
+        "wall_s": started.elapsed().as_secs_f64(),
+    })
+}
+
+fn send_heartbeat(link: &Link) {
+    let header = MavHeader {
+        system_id: u32::from(SYSTEM_ID),
+        component_id: COMPONENT_ID,
+        sequence: 0,
+    };
+    let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    // Before a udpin peer has sent anything there is nowhere to send: nothing is lost.
+    if let Err(e) = link.send(&header, &heartbeat) {
+        tracing::debug!("heartbeat not sent: {e}");
+    }
+}
+
+/// The reader thread: decodes frames as they come and hands them over; a full queue (the main
+/// loop stalled for seconds) drops the message, which the sequence check counts lost.
+fn spawn_reader(
+    link: Link,
+    tx: SyncSender<Received>,
+    overflowed: Arc<AtomicU64>,
+) -> anyhow::Result<()> {
+    std::thread::Builder::new()
+        .name("mavlink-reader".into())
+        .spawn(move || {
+            loop {
+                let received = match link.recv() {
+                    Ok((header, message)) => Received::Message(header, message),
+                    Err(MessageReadError::Io(e)) => match e.kind() {
+                        std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted => continue,
+                        // A udpout peer that is not (yet) listening answers with ICMP.
+                        std::io::ErrorKind::ConnectionRefused => {
+                            std::thread::sleep(Duration::from_millis(100));
+                            continue;
+                        }
+                        _ => Received::Failed(e.to_string()),
+                    },
+                    Err(_) => Received::Undecodable,
+                };
+                if let Received::Failed(_) = received {
+                    let _ = tx.send(received);
+                    return;
+                }
+                match tx.try_send(received) {
+                    Ok(()) => {}
+                    Err(mpsc::TrySendError::Full(_)) => {
+                        overflowed.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(mpsc::TrySendError::Disconnected(_)) => return,
+                }
+            }
+        })
+        .context("starting the MAVLink reader thread")?;
+    Ok(())
+}
