@@ -22,7 +22,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 
-services=(sensor-bridge notch-filter estimator wind-stats logger)
+services=(sensor-bridge notch-filter estimator wind-stats logger downlink)
 bin="$destdir/usr/bin"
 units="$destdir/usr/lib/systemd/system"
 etc="$destdir/etc/heliwind"
@@ -38,10 +38,12 @@ if ! $units_only; then
   install -m 0755 target/release/heliwind "${services[@]/#/target/release/heliwind-}" "$bin/"
 fi
 
-install -d -m 0755 "$units" "$units/heliwind-.service.d" "$units/heliwind-estimator.service.d"
+install -d -m 0755 "$units" "$units/heliwind-.service.d" "$units/heliwind-estimator.service.d" \
+  "$units/heliwind-downlink.service.d"
 install -m 0644 deploy/systemd/*.service deploy/systemd/heliwind.target "$units/"
 install -m 0644 deploy/systemd/heliwind-.service.d/*.conf "$units/heliwind-.service.d/"
 install -m 0644 deploy/systemd/heliwind-estimator.service.d/*.conf "$units/heliwind-estimator.service.d/"
+install -m 0644 deploy/systemd/heliwind-downlink.service.d/*.conf "$units/heliwind-downlink.service.d/"
 install -D -m 0644 deploy/sysusers.d/heliwind.conf "$destdir/usr/lib/sysusers.d/heliwind.conf"
 install -D -m 0644 deploy/tmpfiles.d/heliwind.conf "$destdir/usr/lib/tmpfiles.d/heliwind.conf"
 install -D -m 0644 README.md "$destdir/usr/share/doc/heliwind/README.md"

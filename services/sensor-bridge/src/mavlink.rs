@@ -550,3 +550,210 @@ impl Reorder {
         self.samples.is_empty()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use mavlink::dialects::ardupilotmega::{
+        ATTITUDE_DATA, HIGHRES_IMU_DATA, LOCAL_POSITION_NED_DATA, SCALED_IMU_DATA,
+        SCALED_PRESSURE_DATA, SERVO_OUTPUT_RAW_DATA,
+    };
+
+    use super::*;
+
+    fn header(sequence: u8) -> MavHeader {
+        MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence,
+        }
+    }
+
+    fn imu(mapper: &mut Mapper, seq: u8, time_usec: u64) -> Option<Sample> {
+        mapper.on_message(
+            &header(seq),
+            &MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+                time_usec,
+                zacc: -9.81,
+                ..Default::default()
+            }),
+        )
+    }
+
+    fn t(sample: Option<Sample>) -> u64 {
+        sample.map(|s| s.message.t_ns()).unwrap_or(u64::MAX)
+    }
+
+    #[test]
+    fn a_reboot_of_the_autopilot_continues_the_clock_after_a_one_second_hole() {
+        let mut m = Mapper::new(None, 1.225);
+        assert_eq!(t(imu(&mut m, 0, 10_000_000)), 10_000_000_000);
+        assert_eq!(t(imu(&mut m, 1, 10_005_000)), 10_005_000_000);
+        // Back to 0.5 s: a reboot.
+        assert_eq!(t(imu(&mut m, 0, 500_000)), 11_005_000_000);
+        assert_eq!(t(imu(&mut m, 1, 505_000)), 11_010_000_000);
+        assert_eq!(m.stats().clock_resets, 1);
+        // Jitter of a few ms backwards is no reboot (the validator refuses the sample).
+        assert_eq!(t(imu(&mut m, 2, 503_000)), 11_008_000_000);
+        assert_eq!(m.stats().clock_resets, 1);
+    }
+
+    #[test]
+    fn a_wrapped_32_bit_servo_stamp_is_unwrapped_near_the_imu_clock() {
+        let mut m = Mapper::new(None, 1.225);
+        let near_wrap_us = (1u64 << 32) - 1_000;
+        imu(&mut m, 0, near_wrap_us + 3_000);
+        let ns = m.clock.unwrap_us32(1_500);
+        assert_eq!(ns, ((1u64 << 32) + 1_500) * 1_000);
+        // Before the wrap, still before it.
+        assert_eq!(
+            m.clock.unwrap_us32(near_wrap_us as u32),
+            near_wrap_us * 1_000
+        );
+    }
+
+    #[test]
+    fn a_position_gets_the_attitude_of_its_time_interpolated_across_the_yaw_wrap() {
+        let mut m = Mapper::new(None, 1.225);
+        let attitude = |ms: u32, yaw: f32| {
+            MavMessage::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms: ms,
+                yaw,
+                ..Default::default()
+            })
+        };
+        let position = |ms: u32| {
+            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                vx: 2.0,
+                ..Default::default()
+            })
+        };
+        assert!(m.on_message(&header(0), &attitude(0, 3.1)).is_none());
+        assert!(m.on_message(&header(1), &attitude(20, -3.1)).is_none());
+        let Some(Sample {
+            message: AnyMessage::Ins(ins),
+            ..
+        }) = m.on_message(&header(2), &position(10))
+        else {
+            panic!("no INS sample");
+        };
+        assert_eq!(ins.t_ns, 10_000_000);
+        assert!(
+            (ins.euler_rad[2] - std::f64::consts::PI).abs() < 1e-6,
+            "{:?}",
+            ins.euler_rad
+        );
+        assert_eq!(ins.vel_ned_mps, [2.0, 0.0, 0.0]);
+        // A position ahead of the attitude waits for the attitude of its time.
+        assert!(m.on_message(&header(3), &position(30)).is_none());
+        let ins = m.on_message(&header(4), &attitude(40, -3.0));
+        assert_eq!(t(ins), 30_000_000);
+        assert_eq!(m.stats().ins_unpaired, 0);
+    }
+
+    #[test]
+    fn sequence_gaps_repeats_and_late_packets_are_told_apart() {
+        let mut m = Mapper::new(None, 1.225);
+        for (seq, us) in [(0, 0), (1, 5_000), (3, 15_000), (3, 15_000), (2, 10_000)] {
+            imu(&mut m, seq, us);
+        }
+        let s = m.stats();
+        assert_eq!((s.packets, s.lost, s.duplicated, s.reordered), (5, 0, 1, 1));
+        // A sequence that starts again far behind is followed, not counted.
+        imu(&mut m, 100, 20_000);
+        imu(&mut m, 0, 25_000);
+        imu(&mut m, 1, 30_000);
+        let s = m.stats();
+        assert_eq!((s.lost, s.reordered), (96, 1));
+    }
+
+    #[test]
+    fn scaled_units_and_the_pitot_pressure_become_si() {
+        let mut m = Mapper::new(None, 1.225);
+        let Some(Sample {
+            message: AnyMessage::Imu(i),
+            ..
+        }) = m.on_message(
+            &header(0),
+            &MavMessage::SCALED_IMU(SCALED_IMU_DATA {
+                time_boot_ms: 7,
+                zacc: -1000,
+                xgyro: 250,
+                ..Default::default()
+            }),
+        )
+        else {
+            panic!("no IMU sample");
+        };
+        assert_eq!(i.t_ns, 7_000_000);
+        assert!((i.accel_mps2[2] + 9.80665).abs() < 1e-12);
+        assert!((i.gyro_radps[0] - 0.25).abs() < 1e-12);
+        // ISA sea level, 10 m/s: Δp = ½ ρ V².
+        let rho = 101_325.0 / (287.05 * 288.15);
+        let Some(Sample {
+            message: AnyMessage::Air(a),
+            ..
+        }) = m.on_message(
+            &header(1),
+            &MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
+                time_boot_ms: 8,
+                press_abs: 1013.25,
+                press_diff: (0.5 * rho * 100.0 / 100.0) as f32,
+                temperature: 1500,
+                ..Default::default()
+            }),
+        )
+        else {
+            panic!("no air sample");
+        };
+        assert!((a.airspeed_mps - 10.0).abs() < 1e-5, "{}", a.airspeed_mps);
+        assert!((a.density_kgpm3 - rho).abs() < 1e-5);
+    }
+
+    #[test]
+    fn controls_need_the_vehicle_files_table() {
+        let mut m = Mapper::new(None, 1.225);
+        let servo = MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+            servo1_raw: 1750,
+            ..Default::default()
+        });
+        assert!(m.on_message(&header(0), &servo).is_none());
+        assert_eq!(m.stats().ignored, 1);
+    }
+
+    #[test]
+    fn the_reorder_buffer_lets_samples_go_in_time_order_after_the_hold() {
+        let sample = |topic: &'static str, t_ns: u64| Sample {
+            topic,
+            message: match topic {
+                "/sensors/imu" => AnyMessage::Imu(Imu {
+                    t_ns,
+                    ..Imu::default()
+                }),
+                _ => AnyMessage::Ins(Ins {
+                    t_ns,
+                    ..Ins::default()
+                }),
+            },
+        };
+        let (imu, ins) = (topics::SENSORS_IMU.name(), topics::SENSORS_INS.name());
+        let mut r = Reorder::new(5);
+        for s in [
+            sample(imu, 10),
+            sample(ins, 10),
+            sample(ins, 8),
+            sample(imu, 15),
+        ] {
+            assert!(r.push(s).is_none());
+        }
+        let mut out = Vec::new();
+        while let Some(s) = r.pop_ready() {
+            out.push((s.topic, s.message.t_ns()));
+        }
+        // INS before IMU at equal times; the IMU sample at 15 is still held.
+        assert_eq!(out, [(ins, 8), (ins, 10), (imu, 10)]);
+        assert_eq!(r.len(), 1);
+        assert_eq!(r.pop_any().map(|s| s.message.t_ns()), Some(15));
+        assert!(r.is_empty());
+    }
+}

@@ -243,7 +243,10 @@ mod tests {
         // Output 1 at 1750 µs: +0.5; output 2 at 1300 µs: −0.5 (its lower travel is 400 µs).
         let c = map.controls(&[1750.0, 1300.0, 0.0]).expect("in range");
         let expected = [0.5, -1.0, 0.0, 0.1];
-        assert!(c.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12), "{c:?}");
+        assert!(
+            c.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{c:?}"
+        );
         assert_eq!(map.controls(&[1750.0]), None);
     }
 
