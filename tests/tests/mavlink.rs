@@ -66,9 +66,19 @@ fn free_port() -> u16 {
         .port()
 }
 
-fn vehicle(dir: &Path) -> PathBuf {
-    let path = dir.join("r50-mavlink.toml");
-    std::fs::write(&path, format!("{DEFAULT_VEHICLE_TOML}\n{MAVLINK_TABLE}")).unwrap();
+/// The built-in R-50 with a `[mavlink]` table: the PX4-style one, or with `ardupilot` the
+/// outputs from `SERVO_OUTPUT_RAW` and the airspeed from `VFR_HUD`.
+fn vehicle(dir: &Path, ardupilot: bool) -> PathBuf {
+    let (name, table) = if ardupilot {
+        let table = MAVLINK_TABLE
+            .replace("\"actuator_output_status\"", "\"servo_output_raw\"")
+            .replace("\"scaled_pressure\"", "\"vfr_hud\"");
+        ("r50-ardupilot.toml", table)
+    } else {
+        ("r50-mavlink.toml", MAVLINK_TABLE.to_string())
+    };
+    let path = dir.join(name);
+    std::fs::write(&path, format!("{DEFAULT_VEHICLE_TOML}\n{table}")).unwrap();
     path
 }
 
@@ -116,6 +126,7 @@ struct Live {
 }
 
 fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
+    let ardupilot = peer_args.contains(&"servo");
     let ns = unique_namespace(tag);
     let py = python();
     let log_path = dir.join(format!("{tag}.mcap"));
@@ -158,7 +169,7 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
             "--downlink".into(),
             format!("udpout:127.0.0.1:{gcs_port}"),
             "--vehicle".into(),
-            vehicle(dir).display().to_string(),
+            vehicle(dir, ardupilot).display().to_string(),
             "--out".into(),
             log_path.display().to_string(),
         ],
@@ -265,7 +276,7 @@ fn replayed(dir: &Path, tag: &str, log: &Capture) -> Vec<WindEstimate> {
     let out = dir.join(format!("{tag}-replayed.mcap"));
     let ran = run_bounded(
         &bin("heliwind"),
-        &replay_max_args(&raw, &vehicle(dir), &out),
+        &replay_max_args(&raw, &vehicle(dir, false), &out),
         Duration::from_secs(120),
     );
     assert_eq!(ran.code, Some(0), "replay: {}", ran.output());
@@ -525,4 +536,101 @@ fn reordered_packets_are_counted_and_put_back_in_time_order() {
         &estimates,
         &replayed(dir.path(), "mavlink-reordered", &live.log),
     );
+}
+
+#[test]
+fn an_ardupilot_style_stream_scaled_imu_servo_outputs_and_vfr_hud_gives_the_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let live = fly(
+        dir.path(),
+        "mavlink-ardupilot",
+        &[
+            "--rate",
+            "2",
+            "--duration",
+            "10",
+            "--imu",
+            "scaled",
+            "--controls",
+            "servo",
+            "--airspeed",
+            "vfr_hud",
+        ],
+        Downlink::ToClosedPort,
+    );
+    let original = read_capture(&capture()).unwrap();
+    let within = |topic: &str| {
+        original
+            .on(topic)
+            .filter(|r| r.message.t_ns() < 10_000_000_000)
+            .map(|r| r.message)
+            .collect::<Vec<_>>()
+    };
+    // SCALED_IMU: milli-g and mrad/s, rounded.
+    let sent = within(topics::SENSORS_IMU.name());
+    let got: Vec<_> = live
+        .log
+        .on(topics::SENSORS_IMU.name())
+        .map(|r| r.message)
+        .collect();
+    assert_eq!(got.len(), sent.len(), "IMU samples");
+    for (a, b) in sent.iter().zip(&got) {
+        let (AnyMessage::Imu(a), AnyMessage::Imu(b)) = (a, b) else {
+            panic!("not IMU samples")
+        };
+        assert_eq!(a.t_ns, b.t_ns);
+        for i in 0..3 {
+            assert!((a.accel_mps2[i] - b.accel_mps2[i]).abs() <= 0.5e-3 * 9.80665 + 1e-9);
+            assert!((a.gyro_radps[i] - b.gyro_radps[i]).abs() <= 0.5e-3 + 1e-9);
+        }
+    }
+    // SERVO_OUTPUT_RAW: whole µs, 0.5 units of B per 500 µs.
+    let sent = within(topics::FCS_CONTROLS.name());
+    let got: Vec<_> = live
+        .log
+        .on(topics::FCS_CONTROLS.name())
+        .map(|r| r.message)
+        .collect();
+    assert_eq!(got.len(), sent.len(), "control samples");
+    for (a, b) in sent.iter().zip(&got) {
+        let (AnyMessage::Controls(a), AnyMessage::Controls(b)) = (a, b) else {
+            panic!("not control samples")
+        };
+        assert_eq!(a.t_ns, b.t_ns);
+        for i in 0..4 {
+            assert!((a.controls[i] - b.controls[i]).abs() <= 0.5e-3 + 1e-9);
+        }
+    }
+    // VFR_HUD: the true airspeed back from the indicated one; no time stamp, so the sample
+    // takes the latest IMU time (the peer sends air before the IMU of the same time).
+    let sent = within(topics::SENSORS_AIR.name());
+    let got: Vec<_> = live
+        .log
+        .on(topics::SENSORS_AIR.name())
+        .map(|r| r.message)
+        .collect();
+    // The first comes before any IMU sample: it has no time and is dropped.
+    assert_eq!(got.len() + 1, sent.len(), "air samples");
+    let sent: BTreeMap<u64, f64> = sent
+        .iter()
+        .filter_map(|m| match m {
+            AnyMessage::Air(a) => Some((a.t_ns, a.airspeed_mps)),
+            _ => None,
+        })
+        .collect();
+    for b in &got {
+        let AnyMessage::Air(b) = b else {
+            panic!("not an air sample")
+        };
+        let a = sent[&(b.t_ns + 5_000_000)];
+        assert!(
+            (a - b.airspeed_mps).abs() < 1e-4 * a.max(1.0),
+            "{a} {}",
+            b.airspeed_mps
+        );
+    }
+    let estimates = live
+        .log
+        .messages::<WindEstimate>(topics::ESTIMATE_WIND.name());
+    assert!(estimates.len() > 1500, "{} estimates", estimates.len());
 }
