@@ -626,7 +626,8 @@ pub struct LivePlan {
 }
 
 /// `heliwind run`: the live service set under a supervisor that restarts a service that died,
-/// with backoff (0.1 s doubling to 10 s; reset after a minute of good running), and says why.
+/// with backoff (at once, then 0.1 s doubling to 10 s; reset after a minute of good running),
+/// and says why.
 /// sensor-bridge follows the supervisor's clock, so a restarted bridge continues where the
 /// flight is now instead of starting the capture again.
 pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
@@ -752,8 +753,13 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                 if s.started_at.elapsed() > Duration::from_secs(60) {
                     s.restarts = 0;
                 }
-                let backoff = Duration::from_millis(100 * (1u64 << s.restarts.min(7)))
-                    .min(Duration::from_secs(10));
+                // The first restart after a minute of good running is at once; the next ones
+                // wait 0.1 s, doubling to 10 s.
+                let backoff = match s.restarts {
+                    0 => Duration::ZERO,
+                    n => Duration::from_millis(100 * (1u64 << (n - 1).min(7)))
+                        .min(Duration::from_secs(10)),
+                };
                 tracing::warn!(service = s.name, %status, ?backoff, "service died; restarting it");
                 s.restarts += 1;
                 s.child = None;

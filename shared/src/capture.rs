@@ -562,6 +562,31 @@ pub fn read_capture_bytes(
     bytes: &[u8],
     file: &str,
 ) -> Result<(Capture, Option<CaptureError>), CaptureError> {
+    read_capture_bytes_from(bytes, file, 0..u64::MAX)
+        .map(|(capture, problem, _)| (capture, problem))
+}
+
+/// The earliest message time of an MCAP file, from its summary's statistics record, without
+/// reading the messages; `None` when the file has no summary or no statistics.
+pub fn first_log_time(bytes: &[u8]) -> Option<u64> {
+    mcap::Summary::read(bytes)
+        .ok()
+        .flatten()?
+        .stats
+        .map(|s| s.message_start_time)
+}
+
+/// Like [`read_capture_bytes`], but only the messages whose `log_time` is in `window` are
+/// decoded; those before it are counted (the third value), those after it left out: a
+/// restarted player skips what is already past without paying for it, and decodes the near
+/// future first. By the contract `log_time` is the message's `t_ns` in a capture; the caller
+/// checks that the decoded ones agree.
+pub fn read_capture_bytes_from(
+    bytes: &[u8],
+    file: &str,
+    window: std::ops::Range<u64>,
+) -> Result<(Capture, Option<CaptureError>, u64), CaptureError> {
+    let mut skipped = 0u64;
     let mut capture = Capture::default();
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(CaptureError::NotMcap {
@@ -577,9 +602,17 @@ pub fn read_capture_bytes(
             Ok(m) => m,
             Err(e) => {
                 let n = capture.records.len();
-                return Ok((capture, Some(mcap_error(file, n, e))));
+                return Ok((capture, Some(mcap_error(file, n, e)), skipped));
             }
         };
+        if message.log_time < window.start {
+            skipped += 1;
+            continue;
+        }
+        // `..u64::MAX` is the whole file.
+        if message.log_time >= window.end && window.end != u64::MAX {
+            continue;
+        }
         expanded += message.data.len() as u64 + message.channel.topic.len() as u64;
         if expanded > expansion_limit {
             let n = capture.records.len();
@@ -592,6 +625,7 @@ pub fn read_capture_bytes(
                         "its messages decompress to more than {MAX_EXPANSION}× the file's size (corrupt, or built to exhaust memory)"
                     ),
                 }),
+                skipped,
             ));
         }
         let topic = message.channel.topic.clone();
@@ -641,7 +675,7 @@ pub fn read_capture_bytes(
             }),
         }
     }
-    Ok((capture, None))
+    Ok((capture, None, skipped))
 }
 
 #[cfg(test)]
@@ -668,6 +702,25 @@ mod tests {
             }
         }
         w.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn a_window_of_a_capture_decodes_only_its_time_and_counts_what_came_before() {
+        let bytes = sample_capture();
+        assert_eq!(first_log_time(&bytes), Some(0));
+        // IMU every 5 ms, INS every 20 ms; the window [100 ms, 200 ms).
+        let (cap, problem, before) =
+            read_capture_bytes_from(&bytes, "mem", 100_000_000..200_000_000).unwrap();
+        assert!(problem.is_none());
+        assert_eq!(before, 20 + 5);
+        assert_eq!(cap.records.len(), 20 + 5);
+        assert!(
+            cap.records
+                .iter()
+                .all(|r| (100_000_000..200_000_000).contains(&r.message.t_ns()))
+        );
+        let (all, _, none) = read_capture_bytes_from(&bytes, "mem", 0..u64::MAX).unwrap();
+        assert_eq!((all.records.len(), none), (125, 0));
     }
 
     #[test]

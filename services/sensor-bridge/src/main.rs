@@ -3,8 +3,9 @@
 //! from the autopilot over MAVLink (`--mavlink`).
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
@@ -12,7 +13,9 @@ use clap::Parser;
 use heliwind_sensor_bridge::pacing::{AckWindow, due_at};
 use heliwind_sensor_bridge::source::{self, Sample, Stream};
 use heliwind_sensor_bridge::validate::Validator;
-use heliwind_shared::capture::{AnyMessage, read_capture};
+use heliwind_shared::capture::{
+    AnyMessage, CaptureError, first_log_time, read_capture, read_capture_bytes_from,
+};
 use heliwind_shared::cli::{BadInput, ServiceArgs, init_telemetry, main_with};
 use heliwind_shared::ipc::{
     self, Context, Flow, HealthCounters, HealthReporter, IpcError, Publisher, Subscriber, Wake,
@@ -92,6 +95,114 @@ const WATERMARK_EVERY_NS: u64 = 20_000_000;
 struct RealTime {
     rate: f64,
     follow_clock: Option<u64>,
+    /// The capture time the clock's start stands for (its first message), when known.
+    origin_ns: Option<u64>,
+}
+
+/// A restarted bridge decodes the capture from this long before the flight's current time, ns
+/// (per-topic history for the validator, a gyro sample for the first INS's lever arm).
+const RESUME_MARGIN_NS: u64 = 1_000_000_000;
+/// ... and first up to this far ahead of it, ns; the rest is decoded while that plays.
+const RESUME_AHEAD_NS: u64 = 2_000_000_000;
+
+/// The rest of a capture, decoded in the background after a restart.
+type Rest = mpsc::Receiver<Result<Stream, CaptureError>>;
+
+/// The capture as a validated stream.
+struct Loaded {
+    stream: Stream,
+    /// The capture's first message time (its summary's statistics), under a supervisor's clock.
+    origin_ns: Option<u64>,
+    /// Messages a restarted bridge skipped undecoded: already past.
+    skipped: u64,
+    /// After a restart: the part of the capture after `stream`, still being decoded.
+    rest: Option<Rest>,
+}
+
+/// Reads and validates the capture. Under a supervisor's clock after a restart
+/// (`--follow-clock`, `HELIWIND_RESTARTS` > 0) the messages more than [`RESUME_MARGIN_NS`]
+/// before the flight's current time are skipped undecoded, the next [`RESUME_AHEAD_NS`] are
+/// decoded at once and the rest in a background thread while those play: a restart costs the
+/// time to reach the present, not to decode the flight again. The capture's time origin is its
+/// first message then (from the MCAP summary), at the first start as after a restart, so that
+/// both keep one schedule. A capture without statistics, or whose `log_time` is not its `t_ns`
+/// (the contract says it is), is read whole.
+fn load(args: &Args, path: &Path, file: &str) -> anyhow::Result<Loaded> {
+    let bytes = std::fs::read(path).map_err(|error| CaptureError::Io {
+        file: file.to_owned(),
+        error,
+    })?;
+    let offset = ins_offset(args)?;
+    let origin_ns = args.follow_clock.and_then(|_| first_log_time(&bytes));
+    let restarted = std::env::var(ipc::RESTARTS_ENV).is_ok_and(|r| r != "0");
+    let whole = || -> anyhow::Result<Loaded> {
+        let capture = read_capture(path)?;
+        let stream = source::from_capture(&capture, file, offset, &mut Validator::default())?;
+        Ok(Loaded {
+            stream,
+            origin_ns,
+            skipped: 0,
+            rest: None,
+        })
+    };
+    let (Some(epoch), Some(origin), true) = (args.follow_clock, origin_ns, restarted) else {
+        return whole();
+    };
+    let elapsed = mono_ns().saturating_sub(epoch) as f64 * args.rate.unwrap_or(1.0);
+    let from = (origin + elapsed as u64).saturating_sub(RESUME_MARGIN_NS);
+    let until = from + RESUME_MARGIN_NS + RESUME_AHEAD_NS;
+    let (capture, problem, skipped) = read_capture_bytes_from(&bytes, file, from..until)?;
+    if let Some(problem) = problem {
+        return Err(problem.into());
+    }
+    if capture
+        .records
+        .iter()
+        .any(|r| r.log_time != r.message.t_ns())
+    {
+        tracing::warn!("{file}: log_time is not t_ns; reading the whole capture");
+        return whole();
+    }
+    let mut validator = Validator::default();
+    let mut gyro = [0.0; 3];
+    let stream = source::from_capture_part(&capture, offset, &mut validator, &mut gyro);
+    let (tx, rx) = mpsc::sync_channel(1);
+    let file = file.to_owned();
+    std::thread::Builder::new()
+        .name("capture-rest".into())
+        .spawn(move || {
+            let rest = read_capture_bytes_from(&bytes, &file, until..u64::MAX).and_then(
+                |(capture, problem, _)| match problem {
+                    Some(problem) => Err(problem),
+                    None => Ok(source::from_capture_part(
+                        &capture,
+                        offset,
+                        &mut validator,
+                        &mut gyro,
+                    )),
+                },
+            );
+            let _ = tx.send(rest);
+        })
+        .context("starting the capture reader thread")?;
+    Ok(Loaded {
+        stream,
+        origin_ns,
+        skipped,
+        rest: Some(rx),
+    })
+}
+
+/// Waits for the rest of the capture (a stop request ends the wait with nothing).
+fn wait_for_rest(rest: Rest) -> anyhow::Result<Option<Stream>> {
+    loop {
+        match rest.recv_timeout(Duration::from_millis(20)) {
+            Ok(stream) => return Ok(Some(stream?)),
+            Err(mpsc::RecvTimeoutError::Timeout) if !ipc::signals::stop_requested() => {}
+            Err(mpsc::RecvTimeoutError::Timeout) => return Ok(None),
+            Err(mpsc::RecvTimeoutError::Disconnected) => bail!("the capture reader stopped"),
+        }
+    }
 }
 
 struct Ports {
@@ -217,13 +328,22 @@ fn run(args: Args) -> anyhow::Result<()> {
         return live::run(&args);
     };
     let file = capture_path.display().to_string();
-    let capture = read_capture(&capture_path)?;
-    let offset = ins_offset(&args)?;
-    let stream = source::from_capture(&capture, &file, offset, &mut Validator::default())?;
-    if stream.samples.is_empty() {
+    let Loaded {
+        mut stream,
+        origin_ns,
+        skipped,
+        mut rest,
+    } = load(&args, &capture_path, &file)?;
+    if stream.samples.is_empty()
+        && let Some(r) = rest.take()
+        && let Some(more) = wait_for_rest(r)?
+    {
+        stream.append(more);
+    }
+    // A restart after the end of the capture has nothing left to publish: that is no error.
+    if stream.samples.is_empty() && skipped == 0 {
         bail!(BadInput(format!("{file}: no valid samples to publish")));
     }
-    drop(capture);
 
     let ctx = Context::new(
         "sensor-bridge",
@@ -248,10 +368,15 @@ fn run(args: Args) -> anyhow::Result<()> {
         mono_ns(),
     );
     let mut counters = HealthCounters {
-        rejected: stream.rejected_total(),
+        rejected: stream.rejected_total() + skipped,
         ..HealthCounters::default()
     };
     let published = if args.max {
+        if let Some(r) = rest.take()
+            && let Some(more) = wait_for_rest(r)?
+        {
+            stream.append(more);
+        }
         publish_paced(
             &stream,
             &mut ports,
@@ -263,7 +388,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     } else {
         let rate = args.rate.unwrap_or(1.0);
         publish_timed(
-            &stream,
+            &mut stream,
+            rest,
             &mut ports,
             &progress,
             &mut window,
@@ -272,6 +398,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             RealTime {
                 rate,
                 follow_clock: args.follow_clock,
+                origin_ns,
             },
         )?
     };
@@ -284,12 +411,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         "rejected": stream.rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
         "rejected_total": stream.rejected_total(),
         "late_skipped": counters.rejected - stream.rejected_total(),
+        "resume_skipped": skipped,
         "stalls": window.stalls(),
         "stalled": window.stalled(),
         "complete": published.values().sum::<u64>() == stream.samples.len() as u64 && window.stalls() == 0,
         "last_imu_t_ns": stream.last_imu_t_ns,
         "wall_s": started.elapsed().as_secs_f64(),
-        "vehicle_s": stream.samples.last().map(|s| s.message.t_ns()).unwrap_or(0).saturating_sub(stream.samples[0].message.t_ns()) as f64 * 1e-9,
+        "vehicle_s": stream.samples.last().map_or(0, |s| s.message.t_ns()).saturating_sub(stream.samples.first().map_or(0, |s| s.message.t_ns())) as f64 * 1e-9,
     });
     match &args.summary {
         Some(path) => std::fs::write(path, summary.to_string())
@@ -425,8 +553,12 @@ fn publish_paced(
     Ok(published)
 }
 
+/// Publishes `stream` at real time × rate, then `rest` (the part of the capture still being
+/// decoded after a restart) when it comes.
+#[allow(clippy::too_many_arguments)]
 fn publish_timed(
-    stream: &Stream,
+    stream: &mut Stream,
+    mut rest: Option<Rest>,
     ports: &mut Ports,
     progress: &[Subscriber<Progress>],
     window: &mut AckWindow,
@@ -434,18 +566,38 @@ fn publish_timed(
     counters: &mut HealthCounters,
     timing: RealTime,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
-    let RealTime { rate, follow_clock } = timing;
+    let RealTime {
+        rate,
+        follow_clock,
+        origin_ns,
+    } = timing;
     if !(rate.is_finite() && rate > 0.0) {
         bail!(BadInput(format!(
             "--rate must be a positive number, got {rate}"
         )));
     }
-    let first_t = stream.samples[0].message.t_ns();
-    let start = follow_clock.unwrap_or_else(mono_ns);
     let mut published = BTreeMap::new();
-    let last_t = stream.last_t_ns();
+    let Some(first) = stream.samples.first() else {
+        return Ok(published);
+    };
+    let first_t = origin_ns.unwrap_or(first.message.t_ns());
+    let start = follow_clock.unwrap_or_else(mono_ns);
+    let mut last_t = stream.last_t_ns();
     let mut skipped = 0u64;
-    for (k, sample) in stream.samples.iter().enumerate() {
+    let mut k = 0;
+    loop {
+        if k == stream.samples.len()
+            && let Some(r) = rest.take()
+            && let Some(more) = wait_for_rest(r)?
+        {
+            stream.append(more);
+            last_t = stream.last_t_ns();
+        }
+        let Some(&sample) = stream.samples.get(k) else {
+            break;
+        };
+        k += 1;
+        let sample = &sample;
         let due = due_at(sample.message.t_ns(), first_t, start, rate);
         // Following a supervisor's clock after a restart: what is already past is skipped.
         if follow_clock.is_some() && mono_ns() > due.saturating_add(200_000_000) {
@@ -472,7 +624,7 @@ fn publish_timed(
         counters.published += 1;
         // In real time the consumers are driven by the samples themselves; the watermark, at
         // most every 20 ms of flight, carries them across holes in their inputs.
-        let next = stream.samples.get(k + 1);
+        let next = stream.samples.get(k);
         let quiet = ports
             .watermark
             .last

@@ -46,6 +46,15 @@ pub struct Stream {
 }
 
 impl Stream {
+    /// Appends `later`, whose samples all come after this stream's (the next part of a capture).
+    pub fn append(&mut self, later: Stream) {
+        self.samples.extend(later.samples);
+        for (key, n) in later.rejected {
+            *self.rejected.entry(key).or_insert(0) += n;
+        }
+        self.last_imu_t_ns = later.last_imu_t_ns.or(self.last_imu_t_ns);
+    }
+
     /// Total rejected samples.
     pub fn rejected_total(&self) -> u64 {
         self.rejected.values().sum()
@@ -90,8 +99,24 @@ pub fn from_capture(
     validator: &mut Validator,
 ) -> Result<Stream, CaptureError> {
     capture.require_raw_inputs(file)?;
+    Ok(from_capture_part(
+        capture,
+        ins_offset_m,
+        validator,
+        &mut [0.0; 3],
+    ))
+}
+
+/// [`from_capture`] on a part of a capture (a window of its time, by a restarted bridge) that
+/// need not hold every raw input; `validator` and `gyro` (the latest gyro sample, for the lever
+/// arm) carry on from the part before.
+pub fn from_capture_part(
+    capture: &Capture,
+    ins_offset_m: [f64; 3],
+    validator: &mut Validator,
+    gyro: &mut [f64; 3],
+) -> Stream {
     let mut stream = Stream::default();
-    let mut gyro = [0.0; 3];
     for record in &capture.records {
         let Some(topic) = REPUBLISHED.iter().copied().find(|t| *t == record.topic) else {
             continue;
@@ -105,14 +130,14 @@ pub fn from_capture(
             continue;
         }
         match &mut message {
-            AnyMessage::Imu(Imu { gyro_radps, .. }) => gyro = *gyro_radps,
-            AnyMessage::Ins(ins) => correct_ins_lever_arm(ins, gyro, ins_offset_m),
+            AnyMessage::Imu(Imu { gyro_radps, .. }) => *gyro = *gyro_radps,
+            AnyMessage::Ins(ins) => correct_ins_lever_arm(ins, *gyro, ins_offset_m),
             _ => {}
         }
         stream.samples.push(Sample { topic, message });
     }
     order(&mut stream);
-    Ok(stream)
+    stream
 }
 
 /// Sorts by time, ties in [`REPUBLISHED`] order, and notes the last IMU time.
