@@ -22,19 +22,7 @@ fi
 py="$env/bin/python"
 minutes=$(( (seconds + 59) / 60 ))
 "$bin/heliwind" sim paper-closed --seed 1 --minutes "$minutes" --out "$out/capture.mcap"
-{ cat vehicles/r50-hover.toml; cat <<'EOF'
-
-[mavlink]
-controls_from = "actuator_output_status"
-outputs = [1, 2, 3, 4]
-pwm_min = [1000, 1000, 1000, 1000]
-pwm_trim = [1500, 1500, 1500, 1500]
-pwm_max = [2000, 2000, 2000, 2000]
-mixer_inverse = [[0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 0.5, 0], [0, 0, 0, 0.5]]
-offset = [0, 0, 0, 0]
-airspeed_from = "scaled_pressure"
-EOF
-} > "$out/vehicle.toml"
+cat vehicles/r50-hover.toml tests/data/mavlink-table.toml > "$out/vehicle.toml"
 
 port() { "$py" -c 'import socket; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 ap_port=$(port)

@@ -28,20 +28,6 @@ use heliwind_tests::{
     Proc, bin, project_root, python, replay_max_args, run_bounded, unique_namespace,
 };
 
-/// The `[mavlink]` table the peer's output mapping assumes (outputs 1–4 about 1500 µs,
-/// 0.5 units of B per half travel).
-const MAVLINK_TABLE: &str = r#"
-[mavlink]
-controls_from = "actuator_output_status"
-outputs = [1, 2, 3, 4]
-pwm_min = [1000, 1000, 1000, 1000]
-pwm_trim = [1500, 1500, 1500, 1500]
-pwm_max = [2000, 2000, 2000, 2000]
-mixer_inverse = [[0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 0.5, 0], [0, 0, 0, 0.5]]
-offset = [0, 0, 0, 0]
-airspeed_from = "scaled_pressure"
-"#;
-
 const RAW: [&str; 4] = [
     "/sensors/imu",
     "/sensors/ins",
@@ -69,13 +55,15 @@ fn free_port() -> u16 {
 /// The built-in R-50 with a `[mavlink]` table: the PX4-style one, or with `ardupilot` the
 /// outputs from `SERVO_OUTPUT_RAW` and the airspeed from `VFR_HUD`.
 fn vehicle(dir: &Path, ardupilot: bool) -> PathBuf {
+    let mavlink_table =
+        std::fs::read_to_string(project_root().join("tests/data/mavlink-table.toml")).unwrap();
     let (name, table) = if ardupilot {
-        let table = MAVLINK_TABLE
+        let table = mavlink_table
             .replace("\"actuator_output_status\"", "\"servo_output_raw\"")
             .replace("\"scaled_pressure\"", "\"vfr_hud\"");
         ("r50-ardupilot.toml", table)
     } else {
-        ("r50-mavlink.toml", MAVLINK_TABLE.to_string())
+        ("r50-mavlink.toml", mavlink_table)
     };
     let path = dir.join(name);
     std::fs::write(&path, format!("{DEFAULT_VEHICLE_TOML}\n{table}")).unwrap();
@@ -175,17 +163,8 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
         ],
     )
     .unwrap();
-    wait_for_health(
-        &ns,
-        &[
-            "sensor-bridge",
-            "notch-filter",
-            "estimator",
-            "wind-stats",
-            "logger",
-            "downlink",
-        ],
-    );
+    // Every service, the downlink included.
+    wait_for_health(&ns, &topics::SERVICES);
     let mut autopilot: Vec<String> = vec![
         peer().display().to_string(),
         "autopilot".into(),

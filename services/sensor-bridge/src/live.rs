@@ -91,8 +91,9 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
         rejected: BTreeMap::new(),
     };
     let silence = Duration::from_millis(args.silence_ms);
-    // With no packet for the hold span, what is held goes out: the link paused.
-    let hold = Duration::from_millis(args.reorder_ms);
+    // With no packet for four hold spans (at least 100 ms), what is held goes out: the link
+    // paused. Shorter, a scheduling hiccup of the sender would let a late sample out of order.
+    let hold = Duration::from_millis((4 * args.reorder_ms).max(100));
     let mut last_packet = Instant::now();
     // Silent until the first packet: said in health from the start, logged once after the
     // silence limit, but not counted as a silence of the link.
