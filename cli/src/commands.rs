@@ -40,6 +40,10 @@ pub struct ReplayArgs {
     /// Replay as fast as the pipeline goes, with nothing dropped (paced by acknowledgement).
     #[arg(long)]
     pub max: bool,
+    /// Print the summary as one JSON document on stdout instead of the lines for people (logs
+    /// and errors stay on stderr).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `heliwind sim`.
@@ -76,6 +80,10 @@ pub struct ReportArgs {
     /// Reference: truth (simulated) or anemometer; the best available when absent.
     #[arg(long)]
     pub reference: Option<String>,
+    /// Print the summary as one JSON document on stdout (the content of summary.json) instead of the lines for people (logs
+    /// and errors stay on stderr).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `heliwind run`.
@@ -128,6 +136,10 @@ pub struct VibeArgs {
     /// Output directory for the plot and the notch config.
     #[arg(long, default_value = "vibe")]
     pub out: PathBuf,
+    /// Print the summary as one JSON document on stdout (the content of vibe.json) instead of the lines for people (logs
+    /// and errors stay on stderr).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The input files a command was given, with their roles for messages.
@@ -241,7 +253,11 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let outcome = pipeline::replay(&plan)?;
-    pipeline::print_summary(&plan, &outcome);
+    if a.json {
+        println!("{}", pipeline::summary_json(&plan, &outcome));
+    } else {
+        pipeline::print_summary(&plan, &outcome);
+    }
     pipeline::require_nothing_lost(&outcome)?;
     Ok(())
 }
@@ -310,6 +326,10 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     refuse_folder_over_inputs(&a.out, &heliwind_report::files::ALL, &inputs)?;
     prepare_output_folder(&a.out)?;
     let summary = heliwind_report::run_report(&a.log, &a.out, reference).map_err(report_error)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&summary.summary)?);
+        return Ok(());
+    }
     for line in summary.headline() {
         println!("{line}");
     }
@@ -346,6 +366,10 @@ pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
             .map_err(|e| e.to_string())
     };
     let summary = heliwind_report::run_vibe(&a.capture, &a.out, &check).map_err(report_error)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&summary)?);
+        return Ok(());
+    }
     for line in summary.headline() {
         println!("{line}");
     }

@@ -512,6 +512,50 @@ pub fn require_nothing_lost(outcome: &ReplayOutcome) -> anyhow::Result<()> {
     bail!("the replay lost data ({} findings above)", lost.len())
 }
 
+/// The replay summary for machines (`replay --json`): what [`print_summary`] prints, and what
+/// was lost (empty: nothing).
+pub fn summary_json(plan: &ReplayPlan, outcome: &ReplayOutcome) -> serde_json::Value {
+    let mut health = serde_json::Map::new();
+    for r in &outcome.log.records {
+        if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
+            health.insert(
+                r.topic.trim_start_matches(topics::HEALTH_PREFIX).to_owned(),
+                serde_json::json!({
+                    "received": h.received,
+                    "published": h.published,
+                    "dropped": h.dropped,
+                    "rejected": h.rejected,
+                    "max_latency_ms": h.max_latency_ns as f64 * 1e-6,
+                    "status": h.status,
+                }),
+            );
+        }
+    }
+    let resources: BTreeMap<_, _> = outcome
+        .resources
+        .iter()
+        .map(|(service, r)| {
+            (
+                service.clone(),
+                serde_json::json!({ "cpu_s": r.cpu_s, "peak_rss_kib": r.peak_rss_kib }),
+            )
+        })
+        .collect();
+    serde_json::json!({
+        "schema": "heliwind.replay-summary.v1",
+        "capture": plan.capture.display().to_string(),
+        "log": plan.out.display().to_string(),
+        "vehicle_s": outcome.bridge["vehicle_s"],
+        "wall_s": outcome.wall_s,
+        "messages": outcome.log.counts(),
+        "bridge": outcome.bridge,
+        "health": health,
+        "estimator_latency": outcome.estimator_latency,
+        "resources": resources,
+        "lost": outcome.losses(),
+    })
+}
+
 /// Prints the replay summary: messages per topic, drops, rejections, latency.
 pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     let log = &outcome.log;
