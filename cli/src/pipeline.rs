@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
-use heliwind_shared::capture::{Capture, read_capture};
+use heliwind_shared::capture::{Capture, MetadataRecord, read_capture};
 use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::{self, Context};
 use heliwind_shared::messages::Health;
@@ -268,7 +268,7 @@ fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, Pa
 pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     ipc::signals::install().context("installing the signal handler")?;
     // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
-    let capture = read_capture(&plan.capture)?;
+    let mut capture = read_capture(&plan.capture)?;
     capture.require_raw_inputs(&plan.capture.display().to_string())?;
     let first_t = capture
         .records
@@ -282,6 +282,7 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         .map(|r| r.log_time)
         .max()
         .unwrap_or(0);
+    let capture_metadata = std::mem::take(&mut capture.metadata);
     drop(capture);
 
     let namespace = format!("hwr{}", std::process::id());
@@ -294,6 +295,13 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     };
     let summary_path = work.path().join("bridge-summary.json");
     let latency_path = work.path().join("estimator-latency.json");
+    let metadata_path = write_provenance(
+        work.path(),
+        Some((&plan.capture, &capture_metadata)),
+        plan.vehicle.as_deref(),
+        plan.config.as_deref(),
+        &configs,
+    )?;
     let common = |service: &str| -> Vec<String> {
         let mut a = vec![
             "--namespace".into(),
@@ -322,6 +330,8 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
                 "--out".into(),
                 plan.out.display().to_string(),
                 "--overwrite".into(),
+                "--metadata".into(),
+                metadata_path.display().to_string(),
             ]);
         }
         if service == "estimator" {
@@ -646,6 +656,88 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     }
 }
 
+/// The provenance metadata records every log starts with (MCAP metadata, each entry's value a
+/// JSON document): the version and commit, the command line, the capture (and its own metadata
+/// records), the vehicle file, and each service's configuration as given with its built-in
+/// defaults. Written to `dir/metadata.json` for the logger's `--metadata`.
+pub fn write_provenance(
+    dir: &Path,
+    capture: Option<(&Path, &[MetadataRecord])>,
+    vehicle: Option<&Path>,
+    config: Option<&Path>,
+    configs: &BTreeMap<String, PathBuf>,
+) -> anyhow::Result<PathBuf> {
+    let json = |v: serde_json::Value| v.to_string();
+    let mut records: BTreeMap<&str, BTreeMap<String, String>> = BTreeMap::new();
+    records.insert(
+        "heliwind.version",
+        BTreeMap::from([
+            ("version".into(), json(env!("CARGO_PKG_VERSION").into())),
+            ("git".into(), json(env!("HELIWIND_GIT").into())),
+        ]),
+    );
+    records.insert(
+        "heliwind.command",
+        BTreeMap::from([(
+            "argv".into(),
+            json(std::env::args().collect::<Vec<_>>().into()),
+        )]),
+    );
+    if let Some((path, metadata)) = capture {
+        let mut entries =
+            BTreeMap::from([("path".into(), json(path.display().to_string().into()))]);
+        for (name, record) in metadata {
+            entries.insert(format!("metadata.{name}"), json(serde_json::json!(record)));
+        }
+        records.insert("heliwind.capture", entries);
+    }
+    let vehicle_toml = match vehicle {
+        Some(v) => {
+            std::fs::read_to_string(v).with_context(|| format!("reading {}", v.display()))?
+        }
+        None => heliwind_shared::vehicle::DEFAULT_VEHICLE_TOML.to_owned(),
+    };
+    records.insert(
+        "heliwind.vehicle",
+        BTreeMap::from([
+            (
+                "path".into(),
+                json(
+                    vehicle
+                        .map_or_else(
+                            || heliwind_shared::vehicle::DEFAULT_VEHICLE_ORIGIN.to_owned(),
+                            |v| v.display().to_string(),
+                        )
+                        .into(),
+                ),
+            ),
+            ("toml".into(), json(vehicle_toml.into())),
+        ]),
+    );
+    let mut config_entries = BTreeMap::from([(
+        "path".into(),
+        json(config.map(|c| c.display().to_string()).into()),
+    )]);
+    for (service, path) in configs {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        config_entries.insert(format!("{service}.given"), json(text.into()));
+    }
+    config_entries.insert(
+        "estimator.defaults".into(),
+        json(heliwind_estimator::config::DEFAULT_CONFIG_TOML.into()),
+    );
+    config_entries.insert(
+        "notch-filter.defaults".into(),
+        json(heliwind_notch_filter::config::DEFAULT_CONFIG_TOML.into()),
+    );
+    records.insert("heliwind.config", config_entries);
+    let path = dir.join("metadata.json");
+    std::fs::write(&path, serde_json::to_string(&records)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
 /// What `heliwind run` supervises.
 #[derive(Debug, Clone)]
 pub struct LivePlan {
@@ -683,6 +775,13 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         Some(c) => split_config(c, work.path())?,
         None => BTreeMap::new(),
     };
+    let metadata_path = write_provenance(
+        work.path(),
+        plan.capture.as_deref().map(|c| (c, &[][..])),
+        plan.vehicle.as_deref(),
+        plan.config.as_deref(),
+        &configs,
+    )?;
     let epoch = ipc::mono_ns().to_string();
     struct Supervised {
         name: &'static str,
@@ -705,7 +804,12 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
             a.extend(["--vehicle".into(), v.display().to_string()]);
         }
         match name {
-            "logger" => a.extend(["--out".into(), plan.out.display().to_string()]),
+            "logger" => a.extend([
+                "--out".into(),
+                plan.out.display().to_string(),
+                "--metadata".into(),
+                metadata_path.display().to_string(),
+            ]),
             "sensor-bridge" if plan.mavlink.is_some() => {
                 a.extend(["--mavlink".into(), plan.mavlink.clone().unwrap_or_default()]);
                 if let Some(v) = &plan.vehicle {

@@ -337,6 +337,7 @@ pub fn analyse_with_curves(
 
     let summary = Summary {
         schema: SUMMARY_SCHEMA.to_owned(),
+        provenance: None,
         file: None,
         reference: reference_info,
         reference_note,

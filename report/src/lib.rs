@@ -146,6 +146,7 @@ pub fn run_report(
         })?;
     create_dir(out_dir)?;
     analysis.summary.file = Some(log.display().to_string());
+    analysis.summary.provenance = summary::Provenance::from_metadata(&capture.metadata);
     let plots = plot::draw_report(&analysis, out_dir)?;
     analysis.summary.plots = plots.clone();
     let mut files: Vec<PathBuf> = plots.iter().map(|p| out_dir.join(p)).collect();

@@ -55,6 +55,19 @@ pub fn render(s: &Summary) -> String {
     let mut out = String::new();
     let title = s.file.as_deref().unwrap_or("(in memory)");
     let _ = writeln!(out, "# heliwind report: `{title}`\n");
+    if let Some(p) = &s.provenance {
+        let _ = writeln!(out, "{}.\n", p.line());
+        for (what, value) in [
+            ("Capture", &p.capture),
+            ("Vehicle", &p.vehicle),
+            ("Configuration", &p.config),
+        ] {
+            if let Some(v) = value {
+                let _ = writeln!(out, "- {what}: `{v}`");
+            }
+        }
+        let _ = writeln!(out);
+    }
     match &s.reference {
         Some(r) => {
             let _ = writeln!(

@@ -398,6 +398,64 @@ pub struct Summary {
     pub notes: Vec<String>,
     /// Plot files written (set by `run_report`).
     pub plots: Vec<String>,
+    /// Where the log came from: its provenance metadata (set by `run_report`; `null` for a log
+    /// without it).
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
+}
+
+/// A log's provenance, from the MCAP metadata records heliwind writes into every log.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Provenance {
+    /// heliwind's version.
+    pub version: Option<String>,
+    /// The git commit it was built from (`-modified` when the tree had changes).
+    pub git: Option<String>,
+    /// The command line that made the log.
+    pub command: Option<Vec<String>>,
+    /// The capture it replayed.
+    pub capture: Option<String>,
+    /// The vehicle file (or the built-in one).
+    pub vehicle: Option<String>,
+    /// The pipeline configuration file, if one was given.
+    pub config: Option<String>,
+}
+
+impl Provenance {
+    /// From a log's metadata records (name, entries whose values are JSON documents); `None`
+    /// when it has none of heliwind's.
+    pub fn from_metadata(
+        records: &[heliwind_shared::capture::MetadataRecord],
+    ) -> Option<Provenance> {
+        let entry = |record: &str, key: &str| -> Option<serde_json::Value> {
+            let (_, entries) = records.iter().find(|(name, _)| name == record)?;
+            serde_json::from_str(entries.get(key)?).ok()
+        };
+        let text = |record: &str, key: &str| {
+            entry(record, key).and_then(|v| v.as_str().map(str::to_owned))
+        };
+        let p = Provenance {
+            version: text("heliwind.version", "version"),
+            git: text("heliwind.version", "git"),
+            command: entry("heliwind.command", "argv").and_then(|v| serde_json::from_value(v).ok()),
+            capture: text("heliwind.capture", "path"),
+            vehicle: text("heliwind.vehicle", "path"),
+            config: text("heliwind.config", "path"),
+        };
+        (p != Provenance::default()).then_some(p)
+    }
+
+    /// One line for a terminal.
+    pub fn line(&self) -> String {
+        format!(
+            "made by heliwind {} (git {}): {}",
+            self.version.as_deref().unwrap_or("?"),
+            self.git.as_deref().unwrap_or("?"),
+            self.command
+                .as_ref()
+                .map_or_else(|| "?".to_owned(), |c| c.join(" "))
+        )
+    }
 }
 
 impl Summary {
@@ -421,6 +479,9 @@ impl Summary {
     /// reference (with the paper's numbers), the bandwidths, the filter's health.
     pub fn headline(&self) -> Vec<String> {
         let mut lines = Vec::new();
+        if let Some(p) = &self.provenance {
+            lines.push(p.line());
+        }
         // The paper's window when the log is long enough, else the longest one that was.
         let primary = self.primary();
         let shown = primary.filter(|p| p.evaluated).or_else(|| {

@@ -348,6 +348,9 @@ pub struct Capture {
     pub records: Vec<Record>,
     /// Topics present with a schema heliwind does not know (ignored), and their message counts.
     pub ignored: BTreeMap<String, usize>,
+    /// The file's metadata records, in file order (heliwind writes each entry's value as a
+    /// JSON document).
+    pub metadata: Vec<MetadataRecord>,
 }
 
 impl Capture {
@@ -386,6 +389,9 @@ impl Capture {
     }
 }
 
+/// An MCAP metadata record: its name and its entries.
+pub type MetadataRecord = (String, BTreeMap<String, String>);
+
 /// Reads a whole capture; any structural or decoding problem is an error.
 pub fn read_capture(path: &Path) -> Result<Capture, CaptureError> {
     let (capture, problem) = read_capture_lenient(path)?;
@@ -408,6 +414,8 @@ struct Messages<'a> {
     rest: &'a [u8],
     past_data_end: bool,
     done: bool,
+    /// The metadata records met so far.
+    metadata: Vec<MetadataRecord>,
 }
 
 impl<'a> Messages<'a> {
@@ -422,6 +430,7 @@ impl<'a> Messages<'a> {
             rest: bytes,
             past_data_end: false,
             done: false,
+            metadata: Vec::new(),
         }
     }
 
@@ -449,7 +458,9 @@ impl<'a> Messages<'a> {
                 self.past_data_end = true;
                 continue;
             }
-            if self.past_data_end || ![op::SCHEMA, op::CHANNEL, op::MESSAGE].contains(&opcode) {
+            if self.past_data_end
+                || ![op::SCHEMA, op::CHANNEL, op::MESSAGE, op::METADATA].contains(&opcode)
+            {
                 continue;
             }
             if !length_prefixes_fit(opcode, data) {
@@ -467,6 +478,7 @@ impl<'a> Messages<'a> {
                         return Some(Err(e));
                     }
                 }
+                Ok(Record::Metadata(m)) => self.metadata.push((m.name, m.metadata)),
                 Ok(Record::Message { header, data }) => {
                     let Some(channel) = self.channels.get(header.channel_id) else {
                         return Some(Err(mcap::McapError::UnknownChannel(
@@ -503,10 +515,11 @@ impl Iterator for Messages<'_> {
     }
 }
 
-/// Whether the length-prefixed fields of a schema or channel record lie inside the record:
-/// schema `id:u16 name:str encoding:str data:bytes`, channel `id:u16 schema_id:u16 topic:str
-/// message_encoding:str metadata:map<str,str>` (each `str`, `bytes` and `map` a u32 length, the
-/// map's holding `str` pairs).
+/// Whether the length-prefixed fields of a schema, channel or metadata record lie inside the
+/// record: schema `id:u16 name:str encoding:str data:bytes`, channel `id:u16 schema_id:u16
+/// topic:str message_encoding:str metadata:map<str,str>`, metadata `name:str
+/// metadata:map<str,str>` (each `str`, `bytes` and `map` a u32 length, the map's holding `str`
+/// pairs).
 fn length_prefixes_fit(opcode: u8, data: &[u8]) -> bool {
     use mcap::records::op;
     /// Skips a u32-length-prefixed field at `*at`; false when it does not fit in `data`.
@@ -526,10 +539,12 @@ fn length_prefixes_fit(opcode: u8, data: &[u8]) -> bool {
                     field(data, &mut at)?;
                 }
             }
-            op::CHANNEL => {
-                let mut at = 4;
-                field(data, &mut at)?;
-                field(data, &mut at)?;
+            op::CHANNEL | op::METADATA => {
+                let mut at = if opcode == op::CHANNEL { 4 } else { 0 };
+                let strings = if opcode == op::CHANNEL { 2 } else { 1 };
+                for _ in 0..strings {
+                    field(data, &mut at)?;
+                }
                 let start = field(data, &mut at)?;
                 let map = &data[start..at];
                 let mut m = 0;
@@ -593,11 +608,11 @@ pub fn read_capture_bytes_from(
             file: file.to_owned(),
         });
     }
-    let stream = Messages::new(bytes);
+    let mut stream = Messages::new(bytes);
     let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
     let mut expanded: u64 = 0;
     let expansion_limit = MAX_EXPANSION.saturating_mul(bytes.len() as u64);
-    for item in stream {
+    for item in stream.by_ref() {
         let message = match item {
             Ok(m) => m,
             Err(e) => {
@@ -675,6 +690,7 @@ pub fn read_capture_bytes_from(
             }),
         }
     }
+    capture.metadata = std::mem::take(&mut stream.metadata);
     Ok((capture, None, skipped))
 }
 

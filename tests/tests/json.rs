@@ -1,5 +1,6 @@
 //! `--json` on `replay`, `report` and `vibe`: stdout is one JSON document and nothing else (the
-//! lines for people are not printed), and it holds what the files hold.
+//! lines for people are not printed), and it holds what the files hold; the log carries its
+//! provenance as MCAP metadata, and the report shows it.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -37,6 +38,47 @@ fn replay_report_and_vibe_print_one_json_document_with_what_their_files_hold() {
     assert_eq!(replay["messages"]["/sensors/imu"], imu);
     assert_eq!(replay["messages"]["/filtered/imu"], imu);
     assert_eq!(replay["health"]["estimator"]["dropped"], 0);
+
+    // The log says where it came from: MCAP metadata, each value a JSON document.
+    let metadata = heliwind_shared::capture::read_capture(&log)
+        .unwrap()
+        .metadata;
+    let value = |record: &str, key: &str| -> serde_json::Value {
+        let (_, entries) = metadata
+            .iter()
+            .find(|(name, _)| name == record)
+            .unwrap_or_else(|| panic!("no {record} in {metadata:?}"));
+        serde_json::from_str(&entries[key]).unwrap()
+    };
+    assert_eq!(
+        value("heliwind.version", "version"),
+        env!("CARGO_PKG_VERSION")
+    );
+    assert!(
+        value("heliwind.version", "git")
+            .as_str()
+            .is_some_and(|g| !g.is_empty())
+    );
+    let argv = value("heliwind.command", "argv");
+    assert_eq!(argv[1], "replay", "{argv}");
+    assert_eq!(
+        value("heliwind.capture", "path"),
+        capture.display().to_string()
+    );
+    assert_eq!(
+        value("heliwind.capture", "metadata.heliwind.sim")["scenario"],
+        "paper-closed"
+    );
+    assert_eq!(
+        value("heliwind.vehicle", "toml"),
+        std::fs::read_to_string(&vehicle).unwrap()
+    );
+    assert!(value("heliwind.config", "estimator.defaults").is_string());
+    for (_, entries) in &metadata {
+        for v in entries.values() {
+            serde_json::from_str::<serde_json::Value>(v).unwrap();
+        }
+    }
 
     let report_dir = dir.path().join("report");
     let ran = run_bounded(

@@ -1,5 +1,6 @@
 //! `heliwind-logger`: subscribes every topic of the pipeline and writes the MCAP log.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -7,9 +8,9 @@ use anyhow::Context as _;
 use clap::Parser;
 use heliwind_logger::recover::recover;
 use heliwind_logger::writer::{LogPolicy, LogWriter};
-use heliwind_shared::capture::AnyMessage;
+use heliwind_shared::capture::{AnyMessage, MetadataRecord};
 use heliwind_shared::cli::{
-    ServiceArgs, check_output_file, init_telemetry, main_with, refuse_output_over_inputs,
+    BadInput, ServiceArgs, check_output_file, init_telemetry, main_with, refuse_output_over_inputs,
 };
 use heliwind_shared::ipc::{
     self, Context, Flow, HealthCounters, HealthReporter, IpcError, Subscriber, Wake, mono_ns,
@@ -45,6 +46,10 @@ struct Args {
     /// fsync after every flush (survives a power cut of the host, costs I/O).
     #[arg(long)]
     fsync: bool,
+    /// MCAP metadata records every log file starts with: a JSON object of records, each an
+    /// object of string entries (`{"heliwind.version": {"version": "\"0.1.0\""}}`).
+    #[arg(long, value_name = "FILE")]
+    metadata: Option<PathBuf>,
     /// Instead of logging: rewrite the damaged log FILE completely into `--out`, and exit.
     #[arg(long, value_name = "FILE")]
     recover: Option<PathBuf>,
@@ -135,11 +140,16 @@ fn run(args: Args) -> anyhow::Result<()> {
         rotate_ns: (args.rotate_min.max(0.0) * 60e9) as u64,
         fsync_on_flush: args.fsync,
     };
+    let metadata = match &args.metadata {
+        Some(path) => read_metadata(path)?,
+        None => Vec::new(),
+    };
     let mut log = if args.overwrite {
         LogWriter::create(&args.out, policy, mono_ns())?
     } else {
         LogWriter::create_new(&args.out, policy, mono_ns())?
-    };
+    }
+    .with_metadata(metadata)?;
     tracing::info!(file = %log.current_path().display(), "logging");
 
     let mut listeners: Vec<&Listener<iox::Service>> =
@@ -201,4 +211,18 @@ fn run(args: Args) -> anyhow::Result<()> {
         "log closed"
     );
     Ok(())
+}
+
+/// `--metadata FILE`: a JSON object of records, each an object of string entries.
+fn read_metadata(path: &std::path::Path) -> anyhow::Result<Vec<MetadataRecord>> {
+    let file = path.display();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BadInput(format!("--metadata {file}: {e}")))?;
+    let records: BTreeMap<String, BTreeMap<String, String>> =
+        serde_json::from_str(&text).map_err(|e| {
+            BadInput(format!(
+                "--metadata {file}: {e} (a JSON object of records, each an object of strings)"
+            ))
+        })?;
+    Ok(records.into_iter().collect())
 }

@@ -20,7 +20,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter};
+use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter, MetadataRecord};
 
 /// When to close chunks and start new files.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +68,8 @@ pub struct LogWriter {
     bytes: u64,
     stopped: Option<String>,
     counters: LogCounters,
+    /// Metadata records every file of the log starts with.
+    metadata: Vec<MetadataRecord>,
 }
 
 impl core::fmt::Debug for LogWriter {
@@ -97,7 +99,20 @@ impl LogWriter {
                 files: 1,
                 ..LogCounters::default()
             },
+            metadata: Vec::new(),
         })
+    }
+
+    /// Writes metadata records (name, entries) into the current file, and into every file a
+    /// rotation starts.
+    pub fn with_metadata(mut self, metadata: Vec<MetadataRecord>) -> Result<Self, CaptureError> {
+        if let Some(writer) = self.current.as_mut() {
+            for (name, entries) in &metadata {
+                writer.metadata(name, entries.clone())?;
+            }
+        }
+        self.metadata = metadata;
+        Ok(self)
     }
 
     /// Like [`LogWriter::create`], but never overwrites: when `base` exists (a logger that was
@@ -203,7 +218,13 @@ impl LogWriter {
             return;
         }
         let next = rotated_path(&self.base, self.counters.files);
-        match CaptureWriter::create(&next) {
+        let opened = CaptureWriter::create(&next).and_then(|mut w| {
+            for (name, entries) in &self.metadata {
+                w.metadata(name, entries.clone())?;
+            }
+            Ok(w)
+        });
+        match opened {
             Ok(w) => {
                 tracing::info!(file = %next.display(), "log rotated");
                 self.current = Some(w);
