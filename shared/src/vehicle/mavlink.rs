@@ -34,7 +34,7 @@ pub const SERVO_OUTPUTS: usize = 16;
 pub enum ControlsFrom {
     /// `SERVO_OUTPUT_RAW` (36): servo1_raw … servo16_raw, µs.
     ServoOutputRaw,
-    /// `ACTUATOR_OUTPUT_STATUS` (375): actuator[32], the output values (µs for PWM outputs).
+    /// `ACTUATOR_OUTPUT_STATUS` (375): `actuator[32]`, the output values (µs for PWM outputs).
     ActuatorOutputStatus,
 }
 
