@@ -189,6 +189,8 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
         gcs.signal(libc::SIGTERM);
         assert_eq!(gcs.wait_timeout(Duration::from_secs(10)).unwrap(), Some(0));
     }
+    // `run` keeps its namespace's files for a restart; the test's are its own to remove.
+    heliwind_shared::namespace::remove_namespace_files(&ns, None).unwrap();
     let received = std::fs::read_to_string(&received_path)
         .unwrap_or_default()
         .lines()
