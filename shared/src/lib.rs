@@ -6,8 +6,10 @@
 //! - [`ipc`]: the only code that calls iceoryx2 builders;
 //! - [`namespace`]: one holder per role, owner-only files, removing what dead pipelines left;
 //! - [`pacing`]: watermarks and acknowledgements, so that a replay loses nothing whatever its gaps;
+//! - [`service`]: the service runtime (signals, health, acknowledgement, the loop);
 //! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
+//! - `mavlink` (feature `mavlink`): the link helpers sensor-bridge and downlink share;
 //! - [`limits`]: the physical ranges of the signals;
 //! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes, output checks.
 
@@ -16,8 +18,11 @@ pub mod cli;
 pub mod config;
 pub mod ipc;
 pub mod limits;
+#[cfg(feature = "mavlink")]
+pub mod mavlink;
 pub mod messages;
 pub mod namespace;
 pub mod pacing;
+pub mod service;
 pub mod topics;
 pub mod vehicle;

@@ -11,9 +11,70 @@
 //! velocity of the air mass in NED, its `var_*` fields the variability (1σ) of the wind, its
 //! `*_accuracy` fields the 1σ of the estimate.
 
-use heliwind_shared::messages::{WindEstimate, WindReport};
-use mavlink::dialects::ardupilotmega::{NAMED_VALUE_FLOAT_DATA, WIND_COV_DATA, WIND_DATA};
+use heliwind_shared::ipc::HealthCounters;
+use heliwind_shared::messages::{WindEstimate, WindReport, health_status};
+use mavlink::dialects::ardupilotmega::{
+    MavMessage, NAMED_VALUE_FLOAT_DATA, WIND_COV_DATA, WIND_DATA,
+};
 use mavlink::types::CharArray;
+use mavlink::{MavConnection, MavHeader};
+
+/// The link to the ground station and what went over it.
+pub struct Downlink {
+    link: mavlink::Connection<MavMessage>,
+    header: MavHeader,
+    /// Messages sent.
+    pub sent: u64,
+    /// Sends that failed.
+    pub failed: u64,
+}
+
+impl core::fmt::Debug for Downlink {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Downlink")
+            .field("sent", &self.sent)
+            .field("failed", &self.failed)
+            .finish()
+    }
+}
+
+impl Downlink {
+    /// Sends from `system_id`/`component_id` over `link`.
+    pub fn new(link: mavlink::Connection<MavMessage>, system_id: u8, component_id: u8) -> Self {
+        Downlink {
+            link,
+            header: MavHeader {
+                system_id: u32::from(system_id),
+                component_id,
+                sequence: 0,
+            },
+            sent: 0,
+            failed: 0,
+        }
+    }
+
+    /// Sends one message: a success is counted published, a failure dropped with the
+    /// `DOWNLINK_FAILING` status bit (and one warning when the link starts failing).
+    pub fn send(&mut self, message: &MavMessage, counters: &mut HealthCounters) {
+        match self.link.send(&self.header, message) {
+            // 0 bytes: a udpin link that nobody has talked to yet has nowhere to send.
+            Ok(n) if n > 0 => {
+                self.sent += 1;
+                counters.published += 1;
+                counters.status &= !health_status::DOWNLINK_FAILING;
+            }
+            Ok(_) => {}
+            Err(e) => {
+                self.failed += 1;
+                counters.dropped += 1;
+                if counters.status & health_status::DOWNLINK_FAILING == 0 {
+                    tracing::warn!("the ground station link is failing: {e}");
+                }
+                counters.status |= health_status::DOWNLINK_FAILING;
+            }
+        }
+    }
+}
 
 /// `WIND_COV` from the latest estimate and report.
 pub fn wind_cov(estimate: &WindEstimate, report: Option<&WindReport>) -> WIND_COV_DATA {

@@ -7,11 +7,12 @@ use anyhow::Context as _;
 use clap::Parser;
 use heliwind_estimator::config::{EstimatorConfig, WakeMode};
 use heliwind_estimator::inbox::Inbox;
+use heliwind_estimator::latency::Latency;
 use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
-use heliwind_shared::cli::{ServiceArgs, init_telemetry, main_with};
-use heliwind_shared::ipc::{self, Context, Flow, HealthCounters, HealthReporter, Wake, mono_ns};
-use heliwind_shared::pacing::Acknowledger;
+use heliwind_shared::cli::ServiceArgs;
+use heliwind_shared::ipc::mono_ns;
+use heliwind_shared::service::{self, Service};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 
@@ -41,48 +42,18 @@ struct Args {
     latency_report: Option<PathBuf>,
 }
 
-/// Publication latencies in 10 µs bins up to 100 ms (the last bin holds the rest).
-struct Latency {
-    bins: Vec<u64>,
-    max_ns: u64,
-}
-
-impl Latency {
-    const BIN_NS: u64 = 10_000;
-    fn record(&mut self, ns: u64) {
-        let i = ((ns / Self::BIN_NS) as usize).min(self.bins.len() - 1);
-        self.bins[i] += 1;
-        self.max_ns = self.max_ns.max(ns);
-    }
-    fn quantile_ms(&self, q: f64) -> f64 {
-        let total: u64 = self.bins.iter().sum();
-        let target = (q * total as f64).ceil() as u64;
-        let mut seen = 0;
-        for (i, n) in self.bins.iter().enumerate() {
-            seen += n;
-            if seen >= target.max(1) {
-                return (i as u64 + 1) as f64 * Self::BIN_NS as f64 * 1e-6;
-            }
-        }
-        self.max_ns as f64 * 1e-6
-    }
-}
-
 fn main() -> ExitCode {
     let args = Args::parse();
-    init_telemetry(&args.service.log);
-    main_with(|| run(args))
+    service::main(&args.service, || run(&args))
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    ipc::signals::install().context("installing the signal handler")?;
+fn run(args: &Args) -> anyhow::Result<()> {
     let vehicle = Vehicle::load_or_default(args.vehicle.as_deref())?;
     for w in vehicle.warnings() {
         tracing::warn!("{w}");
     }
     let config = EstimatorConfig::load_or_default(args.service.config.as_deref())?;
     let mut stage = Stage::new(&vehicle, &config).context("building the filter")?;
-    let imu_topic = config.inputs.imu;
     // The config's [realtime] table, overridden by the command line.
     let rt = config.realtime;
     let poll = args.poll || rt.wake == WakeMode::Poll;
@@ -95,32 +66,21 @@ fn run(args: Args) -> anyhow::Result<()> {
         tracing::warn!("real-time: {w}");
     }
 
-    let ctx = Context::new(
-        "estimator",
-        &args.service.namespace,
-        args.service.iox2_config.as_deref(),
-    )?;
-    let imu = ctx.subscriber(imu_topic, !poll)?;
+    let mut service = Service::open("estimator", &args.service)?;
+    let ctx = service.ctx();
+    // The filter steps on IMU samples, so only the IMU wakes the loop; the other inputs are
+    // drained on each wake-up, after the IMU (see `inbox`).
+    let imu = ctx.subscriber(config.inputs.imu, !poll)?;
     let ins = ctx.subscriber(topics::SENSORS_INS, false)?;
     let air = ctx.subscriber(topics::SENSORS_AIR, false)?;
     let controls = ctx.subscriber(topics::FCS_CONTROLS, false)?;
     let notch_status = ctx.subscriber(topics::FILTERED_IMU_STATUS, false)?;
     let wind = ctx.publisher(topics::ESTIMATE_WIND)?;
     let state = ctx.publisher(topics::ESTIMATE_STATE)?;
-    let ack = Acknowledger::open(&ctx)?;
-    let mut health = HealthReporter::new(&ctx)?;
     let mut inbox = Inbox::new();
-    let mut counters = HealthCounters::default();
-    let mut latency = Latency {
-        bins: vec![0; 10_000],
-        max_ns: 0,
-    };
+    let mut latency = Latency::new();
 
-    // The filter steps on IMU samples, so only the IMU wakes the loop; the other inputs are
-    // drained on each wake-up, after the IMU (see `inbox`).
-    let mut on_wake = |wake: Wake| -> anyhow::Result<Flow> {
-        // The watermarks first: every sample they cover is then in the queues drained below.
-        let horizon = ack.horizon()?;
+    let pass = |pass: &mut service::Pass<'_>| -> anyhow::Result<()> {
         while let Some(m) = imu.receive()? {
             inbox.imu(m);
         }
@@ -137,36 +97,23 @@ fn run(args: Args) -> anyhow::Result<()> {
             inbox.notch_status(m);
         }
         let mut failed = None;
-        let mut last = None;
-        inbox.release(&mut stage, horizon, |sample, out| {
-            if let Some(e) = out.estimate
-                && let Err(err) = wind.publish(e)
-            {
-                failed = Some(err);
+        inbox.release(&mut stage, pass.horizon(), |sample, out| {
+            if let Some(e) = out.estimate {
+                failed = wind.publish(e).err().or(failed.take());
             }
-            if let Some(s) = out.state
-                && let Err(err) = state.publish(s)
-            {
-                failed = Some(err);
+            if let Some(s) = out.state {
+                failed = state.publish(s).err().or(failed.take());
             }
             if sample.ingest_ns > 0 {
                 latency.record(mono_ns().saturating_sub(sample.ingest_ns));
             }
-            last = Some(*sample);
+            pass.processed(sample.t_ns, sample.ingest_ns);
         });
         if let Some(err) = failed {
             return Err(err.into());
         }
-        if let Some(s) = last {
-            counters.t_ns = s.t_ns;
-            counters.latency_from(s.ingest_ns);
-        }
-        ack.acknowledge(
-            horizon,
-            last.map(|s| (s.t_ns, s.ingest_ns)),
-            stage.counters().received,
-        )?;
         let c = stage.counters();
+        let counters = pass.counters();
         counters.received = c.received;
         counters.rejected = c.rejected;
         counters.published = wind.published() + state.published();
@@ -176,37 +123,17 @@ fn run(args: Args) -> anyhow::Result<()> {
             + controls.dropped()
             + notch_status.dropped()
             + inbox.refused();
-        if wake == Wake::Tick {
-            health.tick(&counters)?;
-        }
-        Ok(Flow::Continue)
+        Ok(())
     };
     if poll {
-        // A dedicated core: spin on the inputs, tick health every 250 ms.
-        let mut next_tick = mono_ns();
-        while !ipc::signals::stop_requested() {
-            let tick = mono_ns() >= next_tick;
-            if tick {
-                next_tick = mono_ns() + 250_000_000;
-            }
-            on_wake(if tick { Wake::Tick } else { Wake::Data })?;
-            core::hint::spin_loop();
-        }
+        service.run_polling(pass)?;
     } else {
-        let listeners: Vec<_> = imu.listener().into_iter().chain(ack.listeners()).collect();
-        ipc::event_loop(&listeners, HealthReporter::tick_period(), on_wake)?;
+        let inputs: Vec<_> = imu.listener().into_iter().collect();
+        service.run(&inputs, pass)?;
     }
-    // A last health sample, so that the log holds the final counters.
-    health.publish(&counters, ipc::mono_ns())?;
-    health.stopping();
     if let Some(path) = &args.latency_report {
-        let report = serde_json::json!({
-            "samples": latency.bins.iter().sum::<u64>(),
-            "p50_ms": latency.quantile_ms(0.5),
-            "p99_ms": latency.quantile_ms(0.99),
-            "max_ms": latency.max_ns as f64 * 1e-6,
-        });
-        std::fs::write(path, report.to_string())
+        latency
+            .write(path)
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())

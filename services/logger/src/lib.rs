@@ -5,10 +5,12 @@
 //! - [`writer`]: the log file(s): chunk flushing on a timer (a crash loses at most the last
 //!   flush interval), rotation by size and by time, and a full disk that stops logging with a
 //!   clear error instead of blocking or crashing anything;
+//! - [`taps`]: the topics it subscribes, the estimate drained first;
 //! - [`recover`]: turns a file whose end is missing (power loss) into a complete one.
 //!
 //! The service binary subscribes every topic of the table (including `/health/*`; not the
 //! internal `/pipeline/progress/*` acknowledgements) and feeds [`writer::LogWriter`].
 
 pub mod recover;
+pub mod taps;
 pub mod writer;

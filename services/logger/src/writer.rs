@@ -16,11 +16,13 @@
 //! writer logs one clear error naming the file, stops writing, and counts every later message as
 //! dropped. The rest of the pipeline never notices: the logger keeps draining its subscribers.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use heliwind_shared::capture::{AnyMessage, CaptureError, CaptureWriter, MetadataRecord};
+use heliwind_shared::cli::BadInput;
 
 /// When to close chunks and start new files.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,6 +35,49 @@ pub struct LogPolicy {
     pub rotate_ns: u64,
     /// `fsync` the file after every flush.
     pub fsync_on_flush: bool,
+}
+
+impl LogPolicy {
+    /// The policy from the command line's units (s, MiB, min): a flush interval must be positive
+    /// and finite, a rotation time finite and not negative (0: never).
+    pub fn from_options(
+        flush_interval_s: f64,
+        rotate_mib: u64,
+        rotate_min: f64,
+        fsync_on_flush: bool,
+    ) -> Result<Self, BadInput> {
+        if !(flush_interval_s.is_finite() && flush_interval_s > 0.0) {
+            return Err(BadInput(format!(
+                "--flush-interval-s must be a positive number of seconds, got {flush_interval_s}"
+            )));
+        }
+        if !(rotate_min.is_finite() && rotate_min >= 0.0) {
+            return Err(BadInput(format!(
+                "--rotate-min must be 0 (never) or a positive number of minutes, got {rotate_min}"
+            )));
+        }
+        Ok(LogPolicy {
+            flush_interval_ns: (flush_interval_s * 1e9) as u64,
+            rotate_bytes: rotate_mib.saturating_mul(1024 * 1024),
+            rotate_ns: (rotate_min * 60e9) as u64,
+            fsync_on_flush,
+        })
+    }
+}
+
+/// `--metadata FILE`: a JSON object of records, each an object of string entries
+/// (`{"heliwind.version": {"version": "\"0.1.0\""}}`).
+pub fn read_metadata(path: &Path) -> Result<Vec<MetadataRecord>, BadInput> {
+    let file = path.display();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BadInput(format!("--metadata {file}: {e}")))?;
+    let records: BTreeMap<String, BTreeMap<String, String>> =
+        serde_json::from_str(&text).map_err(|e| {
+            BadInput(format!(
+                "--metadata {file}: {e} (a JSON object of records, each an object of strings)"
+            ))
+        })?;
+    Ok(records.into_iter().collect())
 }
 
 impl Default for LogPolicy {

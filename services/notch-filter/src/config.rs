@@ -402,6 +402,14 @@ impl NotchConfig {
         from_toml_str(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_ORIGIN)
     }
 
+    /// The file's configuration, or the shipped default without one.
+    ///
+    /// # Errors
+    /// As [`NotchConfig::load`].
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ConfigError> {
+        path.map_or_else(Self::shipped_default, Self::load)
+    }
+
     /// Where the config came from (file name), for messages.
     pub fn origin(&self) -> &str {
         &self.origin

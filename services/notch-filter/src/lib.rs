@@ -55,4 +55,4 @@ pub mod tracker;
 
 pub use config::{ConfigError, NotchConfig, from_toml_str};
 pub use notch::{CHANNELS, Coefficients, Counters, NotchFilter, VibrationStatus};
-pub use stage::NotchStage;
+pub use stage::{NotchStage, TimeMerge, log_status};

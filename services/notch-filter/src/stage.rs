@@ -5,6 +5,8 @@
 //! time). Message → [`NotchFilter`] → message; no IPC, no clock (time is the
 //! samples' `t_ns`), no logging per sample.
 
+use std::collections::VecDeque;
+
 use heliwind_shared::messages::{Imu, NotchStatus, RotorSpeed, health_status, notch_status};
 use heliwind_shared::vehicle::Vehicle;
 
@@ -113,5 +115,104 @@ impl NotchStage {
     /// The filter, for inspection (sections, design rate, tuned rotor speed).
     pub fn filter(&self) -> &NotchFilter {
         &self.filter
+    }
+}
+
+/// What one wake-up of the service received, applied in time order.
+///
+/// The IMU is drained first, then the rotor speed: every rotor sample sensor-bridge published
+/// before the newest IMU sample is then in hand, and [`TimeMerge::release`] applies each rotor
+/// sample before the first IMU sample that is not earlier than it — so the filtered output does
+/// not depend on how the event loop batched the two (replay determinism).
+#[derive(Debug)]
+pub struct TimeMerge {
+    imu: VecDeque<Imu>,
+    rotor: VecDeque<RotorSpeed>,
+    refused: u64,
+}
+
+/// Rotor samples held for the IMU sample that follows them (seconds at the rotor's rate; the
+/// queue is emptied on every wake-up that brings IMU samples).
+pub const ROTOR_QUEUE: usize = 256;
+
+impl Default for TimeMerge {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TimeMerge {
+    /// Empty queues, allocated once (the IMU queue holds a subscriber's whole buffer).
+    pub fn new() -> Self {
+        Self {
+            imu: VecDeque::with_capacity(
+                heliwind_shared::topics::SENSORS_IMU
+                    .spec
+                    .qos
+                    .subscriber_buffer,
+            ),
+            rotor: VecDeque::with_capacity(ROTOR_QUEUE),
+            refused: 0,
+        }
+    }
+
+    /// An IMU sample, in the order received.
+    pub fn imu(&mut self, imu: Imu) {
+        self.imu.push_back(imu);
+    }
+
+    /// A rotor-speed sample; refused (and counted) when [`ROTOR_QUEUE`] are already waiting.
+    pub fn rotor(&mut self, rotor: RotorSpeed) {
+        if self.rotor.len() < ROTOR_QUEUE {
+            self.rotor.push_back(rotor);
+        } else {
+            self.refused += 1;
+        }
+    }
+
+    /// Rotor samples refused because the queue was full.
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// Filters every IMU sample held, each after the rotor samples not later than it; `out`
+    /// gets the input, the filtered sample and the status to publish before it
+    /// ([`NotchStage::take_status`]).
+    pub fn release(
+        &mut self,
+        stage: &mut NotchStage,
+        mut out: impl FnMut(&Imu, Imu, Option<NotchStatus>),
+    ) {
+        while let Some(imu) = self.imu.pop_front() {
+            while let Some(r) = self.rotor.pop_front_if(|r| r.t_ns <= imu.t_ns) {
+                stage.on_rotor(&r);
+            }
+            let filtered = stage.process(&imu);
+            let status = stage.take_status(&imu);
+            out(&imu, filtered, status);
+        }
+    }
+}
+
+/// One log line for a vibration status (call it when the flags change, never per sample).
+pub fn log_status(s: &NotchStatus) {
+    let lines = s.line_hz.get(..s.lines as usize).unwrap_or_default();
+    let used = s.notch_hz.iter().take_while(|f| **f > 0.0).count();
+    let notches = s.notch_hz.get(..used).unwrap_or_default();
+    if s.flags & notch_status::SEARCHING != 0 {
+        tracing::info!(
+            "no rotor speed known: searching the IMU spectrum for the vibration lines; \
+             estimates are marked (status bit 64) until one is found"
+        );
+    } else if s.flags & notch_status::NONE_FOUND != 0 {
+        tracing::warn!("no vibration line above the tracker's margin: nothing to notch");
+    } else {
+        tracing::info!("vibration lines {lines:.2?} Hz; notches at {notches:.2?} Hz");
+    }
+    if s.flags & notch_status::MISMATCH != 0 {
+        tracing::warn!(
+            "cross-check: a measured vibration line ({lines:.2?} Hz) is far from every notch \
+             ({notches:.2?} Hz); check the vehicle's [rotor] table or the notch config"
+        );
     }
 }

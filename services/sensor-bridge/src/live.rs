@@ -4,27 +4,27 @@
 //! second (a `udpout`/`tcp` peer learns where to send from it) and publishes health.
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError, SyncSender};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
-use heliwind_sensor_bridge::mavlink::{LinkStats, Mapper, Reorder};
-use heliwind_sensor_bridge::source::{self, REPUBLISHED, Sample};
-use heliwind_sensor_bridge::validate::Validator;
 use heliwind_shared::capture::AnyMessage;
-use heliwind_shared::cli::BadInput;
-use heliwind_shared::ipc::{self, Context, HealthCounters, HealthReporter, mono_ns};
+use heliwind_shared::cli::ServiceArgs;
+use heliwind_shared::ipc::{self, HealthCounters};
 use heliwind_shared::messages::health_status;
+use heliwind_shared::service::Service;
 use heliwind_shared::vehicle::Vehicle;
-use mavlink::dialects::ardupilotmega::{
-    HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType,
-};
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::error::MessageReadError;
 use mavlink::{MavConnection, MavHeader};
 
-use super::{Args, Ports, WATERMARK_EVERY_NS, ins_offset};
+use crate::mavlink::{LinkStats, Mapper, Reorder};
+use crate::ports::Ports;
+use crate::source::{self, REPUBLISHED, Sample};
+use crate::validate::Validator;
 
 /// Messages in flight between the reader thread and the main loop (seconds of a fast link).
 const QUEUE: usize = 4096;
@@ -45,44 +45,51 @@ enum Received {
 
 type Link = Arc<mavlink::Connection<MavMessage>>;
 
-/// `tcp:` is the common spelling of a TCP client; the crate calls it `tcpout:`.
-fn address_of(connection: &str) -> String {
-    match connection.strip_prefix("tcp:") {
-        Some(rest) => format!("tcpout:{rest}"),
-        None => connection.to_owned(),
-    }
+/// What the live source needs to know.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// The link: `udpin:ADDR:PORT`, `udpout:HOST:PORT`, `tcp:HOST:PORT`, `tcpin:ADDR:PORT`,
+    /// `serial:DEVICE:BAUD`.
+    pub connection: String,
+    /// The vehicle file (its `[mavlink]` table, its air density); the built-in R-50 without.
+    pub vehicle: Option<PathBuf>,
+    /// The link is reported silent after this long without a packet.
+    pub silence: Duration,
+    /// Each sample is held this long (vehicle time) to put late ones back in order, ns.
+    pub reorder_ns: u64,
+    /// Position of the INS velocity reference point relative to the CG, body FRD, m.
+    pub ins_offset_m: [f64; 3],
 }
 
-pub(super) fn run(args: &Args) -> anyhow::Result<()> {
-    let connection = args.mavlink.as_deref().unwrap_or_default();
-    let vehicle = Vehicle::load_or_default(args.vehicle.as_deref())?;
-    let offset = ins_offset(args)?;
+/// Reads the autopilot's MAVLink stream into the pipeline until SIGTERM/SIGINT, as
+/// sensor-bridge of `service_args`' namespace; returns the run summary (JSON): the link's
+/// counts, what was published and rejected.
+///
+/// # Errors
+/// A bad vehicle file or connection, a link that cannot be opened or fails for good, IPC.
+pub fn run(opts: &LiveOptions, service_args: &ServiceArgs) -> anyhow::Result<serde_json::Value> {
+    let connection = opts.connection.as_str();
+    let vehicle = Vehicle::load_or_default(opts.vehicle.as_deref())?;
+    let offset = opts.ins_offset_m;
     if vehicle.mavlink.is_none() {
         tracing::warn!(
             "the vehicle file has no [mavlink] table: no controls are taken from MAVLink (/fcs/controls must come from another publisher)"
         );
     }
-    let address = address_of(connection);
-    mavlink::ConnectionAddress::parse_address(&address)
-        .map_err(|e| BadInput(format!("--mavlink {connection}: {e}")))?;
+    let address = heliwind_shared::mavlink::connection_address("--mavlink", connection)?;
     let link: Link = Arc::new(
         mavlink::connect::<MavMessage>(&address)
             .with_context(|| format!("opening the MAVLink link {connection}"))?,
     );
-    let ctx = Context::new(
-        "sensor-bridge",
-        &args.service.namespace,
-        args.service.iox2_config.as_deref(),
-    )?;
-    let ports = Ports::open(&ctx)?;
-    let mut health = HealthReporter::new(&ctx)?;
+    let mut service = Service::open("sensor-bridge", service_args)?;
+    let ports = Ports::open(service.ctx())?;
     let (tx, rx) = mpsc::sync_channel(QUEUE);
     let overflowed = Arc::new(AtomicU64::new(0));
     spawn_reader(Arc::clone(&link), tx, Arc::clone(&overflowed))?;
     tracing::info!(%connection, "reading the autopilot's MAVLink stream");
 
     let mut mapper = Mapper::new(vehicle.mavlink.clone(), vehicle.air_density_kgpm3);
-    let mut reorder = Reorder::new(args.reorder_ms * 1_000_000);
+    let mut reorder = Reorder::new(opts.reorder_ns);
     let mut outlet = Outlet {
         ports,
         validator: Validator::default(),
@@ -90,10 +97,10 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
         published: [0; REPUBLISHED.len()],
         rejected: BTreeMap::new(),
     };
-    let silence = Duration::from_millis(args.silence_ms);
+    let silence = opts.silence;
     // With no packet for four hold spans (at least 100 ms), what is held goes out: the link
     // paused. Shorter, a scheduling hiccup of the sender would let a late sample out of order.
-    let hold = Duration::from_millis((4 * args.reorder_ms).max(100));
+    let hold = Duration::from_nanos(4 * opts.reorder_ns).max(Duration::from_millis(100));
     let mut last_packet = Instant::now();
     // Silent until the first packet: said in health from the start, logged once after the
     // silence limit, but not counted as a silence of the link.
@@ -122,7 +129,8 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
                         tracing::info!(%connection, "the first MAVLink packet arrived");
                     }
                     heard = true;
-                    health.publish(&outlet.counters, mono_ns())?;
+                    *service.counters() = outlet.counters;
+                    service.publish_health()?;
                 }
                 if let Some(mut sample) = mapper.on_message(&header, &message) {
                     if let AnyMessage::Ins(ins) = &mut sample.message {
@@ -149,8 +157,9 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
             silent = true;
             silences += 1;
             outlet.counters.status |= health_status::LINK_SILENT;
-            tracing::warn!(%connection, silent_ms = args.silence_ms, "the MAVLink link is silent");
-            health.publish(&outlet.counters, mono_ns())?;
+            tracing::warn!(%connection, silent_ms = silence.as_millis() as u64, "the MAVLink link is silent");
+            *service.counters() = outlet.counters;
+            service.publish_health()?;
         }
         if !heard && !waited && started.elapsed() >= silence {
             waited = true;
@@ -163,13 +172,14 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
             next_heartbeat += Duration::from_secs(1);
             send_heartbeat(&link);
         }
-        health.tick(&outlet.counters)?;
+        *service.counters() = outlet.counters;
+        service.tick()?;
     }
     while let Some(sample) = reorder.pop_any() {
         outlet.publish(&sample)?;
     }
-    health.publish(&outlet.counters, mono_ns())?;
-    health.stopping();
+    *service.counters() = outlet.counters;
+    service.finish()?;
     let stats = mapper.stats();
     let mut summary = summary(
         connection,
@@ -180,12 +190,7 @@ pub(super) fn run(args: &Args) -> anyhow::Result<()> {
         started,
     );
     summary["queue_overflow"] = overflowed.load(Ordering::Relaxed).into();
-    match &args.summary {
-        Some(path) => std::fs::write(path, summary.to_string())
-            .with_context(|| format!("writing {}", path.display()))?,
-        None => println!("{summary}"),
-    }
-    Ok(())
+    Ok(summary)
 }
 
 /// Where mapped samples go: validated, published, counted.
@@ -215,12 +220,7 @@ impl Outlet {
         self.counters.t_ns = self.counters.t_ns.max(t);
         self.counters.published += 1;
         // Every sample up to this one is out (they leave in time order).
-        let quiet = self
-            .ports
-            .watermark
-            .last
-            .is_none_or(|w| t >= w.saturating_add(WATERMARK_EVERY_NS));
-        if quiet {
+        if self.ports.watermark.due(t) {
             self.ports.watermark.announce_at(t)?;
         }
         Ok(())
@@ -260,14 +260,7 @@ fn send_heartbeat(link: &Link) {
         component_id: COMPONENT_ID,
         sequence: 0,
     };
-    let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    });
+    let heartbeat = heliwind_shared::mavlink::heartbeat();
     // Before a udpin peer has sent anything there is nowhere to send: nothing is lost.
     if let Err(e) = link.send(&header, &heartbeat) {
         tracing::debug!("heartbeat not sent: {e}");

@@ -100,6 +100,11 @@ impl WindStatsConfig {
         Self::validate(load_toml(path)?, &path.display().to_string())
     }
 
+    /// The file's configuration, or the defaults without one.
+    pub fn load_or_default(path: Option<&std::path::Path>) -> Result<Self, ConfigError> {
+        path.map_or_else(|| Ok(Self::default()), Self::load)
+    }
+
     /// Validates a raw configuration; `origin` names it in errors.
     pub fn validate(raw: RawWindStatsConfig, origin: &str) -> Result<Self, ConfigError> {
         let invalid = |key: &str, reason: String| ConfigError::invalid(origin, key, reason);
