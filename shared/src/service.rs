@@ -93,14 +93,15 @@ impl Service {
     }
 
     /// Runs `pass` until SIGTERM/SIGINT or [`Pass::stop`]: once per wake-up by data on
-    /// `inputs` (or an upstream watermark) and once per tick, then sends the last health sample.
-    pub fn run(
+    /// `inputs` (the subscribers' listeners; `None` for one that does not wake) or an upstream
+    /// watermark, and once per tick; then sends the last health sample.
+    pub fn run<'a>(
         &mut self,
-        inputs: &[&WakeListener],
+        inputs: impl IntoIterator<Item = Option<&'a WakeListener>>,
         mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let ack = self.ack.as_ref();
-        let mut listeners: Vec<&WakeListener> = inputs.to_vec();
+        let mut listeners: Vec<&WakeListener> = inputs.into_iter().flatten().collect();
         listeners.extend(ack.into_iter().flat_map(Acknowledger::listeners));
         let (health, counters) = (&mut self.health, &mut self.counters);
         ipc::event_loop(&listeners, self.tick, |wake| {

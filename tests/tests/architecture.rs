@@ -122,3 +122,21 @@ fn no_topic_name_is_written_outside_the_topic_table() {
         found.join("\n")
     );
 }
+
+#[test]
+fn every_service_main_is_an_adapter_of_at_most_80_lines() {
+    // Parse, load the configuration, build the stage, open the ports, run: the rest lives in
+    // the service's library (testable) or in the runtime (shared/src/service.rs).
+    let mut mains = Vec::new();
+    for dir in members()
+        .iter()
+        .filter(|d| d.parent().is_some_and(|p| p.ends_with("services")))
+    {
+        let main = dir.join("src/main.rs");
+        let lines = std::fs::read_to_string(&main).unwrap().lines().count();
+        mains.push((main, lines));
+    }
+    assert_eq!(mains.len(), topics::SERVICES.len(), "{mains:?}");
+    let long: Vec<_> = mains.iter().filter(|(_, n)| *n > 80).collect();
+    assert!(long.is_empty(), "service mains over 80 lines: {long:?}");
+}

@@ -11,6 +11,9 @@
 //! velocity of the air mass in NED, its `var_*` fields the variability (1σ) of the wind, its
 //! `*_accuracy` fields the 1σ of the estimate.
 
+use std::time::{Duration, Instant};
+
+use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::HealthCounters;
 use heliwind_shared::messages::{WindEstimate, WindReport, health_status};
 use mavlink::dialects::ardupilotmega::{
@@ -39,6 +42,15 @@ impl core::fmt::Debug for Downlink {
 }
 
 impl Downlink {
+    /// Opens the link at `address` (the crate's spelling) to send as `system_id`/`component_id`.
+    pub fn open(address: &str, system_id: u8, component_id: u8) -> std::io::Result<Self> {
+        Ok(Self::new(
+            mavlink::connect(address)?,
+            system_id,
+            component_id,
+        ))
+    }
+
     /// Sends from `system_id`/`component_id` over `link`.
     pub fn new(link: mavlink::Connection<MavMessage>, system_id: u8, component_id: u8) -> Self {
         Downlink {
@@ -72,6 +84,103 @@ impl Downlink {
                 }
                 counters.status |= health_status::DOWNLINK_FAILING;
             }
+        }
+    }
+}
+
+/// What goes out when: `WIND_COV` at the set rate from the latest estimate (each estimate at
+/// most once), `NAMED_VALUE_FLOAT`s and (when asked) `WIND` with each report, a HEARTBEAT
+/// once a second.
+#[derive(Debug)]
+pub struct Schedule {
+    link: Downlink,
+    period: Duration,
+    ardupilot_wind: bool,
+    latest: Option<WindEstimate>,
+    report: Option<WindReport>,
+    sent_t_ns: Option<u64>,
+    next_cov: Instant,
+    next_heartbeat: Instant,
+}
+
+impl Schedule {
+    /// The `WIND_COV` period of a rate (`--rate-hz`), which must be in (0, 200] Hz.
+    pub fn period_of(rate_hz: f64) -> Result<Duration, BadInput> {
+        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 200.0) {
+            return Err(BadInput(format!(
+                "--rate-hz must be in (0, 200], got {rate_hz}"
+            )));
+        }
+        Ok(Duration::from_secs_f64(1.0 / rate_hz))
+    }
+
+    /// `WIND_COV` every `period` over `link`, ArduPilot's `WIND` too with `ardupilot_wind`.
+    pub fn new(link: Downlink, period: Duration, ardupilot_wind: bool, now: Instant) -> Self {
+        Schedule {
+            link,
+            period,
+            ardupilot_wind,
+            latest: None,
+            report: None,
+            sent_t_ns: None,
+            next_cov: now,
+            next_heartbeat: now,
+        }
+    }
+
+    /// The link (its counts).
+    pub fn link(&self) -> &Downlink {
+        &self.link
+    }
+
+    /// The run summary (JSON) for the link `to`.
+    pub fn summary(&self, to: &str, counters: &HealthCounters) -> serde_json::Value {
+        serde_json::json!({
+            "downlink": to,
+            "received": counters.received,
+            "sent": self.link.sent,
+            "failed": self.link.failed,
+            "max_latency_ms": counters.max_latency_ns as f64 * 1e-6,
+        })
+    }
+
+    /// A new estimate: the latest one is what the next `WIND_COV` carries.
+    pub fn estimate(&mut self, e: WindEstimate, counters: &mut HealthCounters) {
+        counters.received += 1;
+        counters.t_ns = e.t_ns;
+        self.latest = Some(e);
+    }
+
+    /// A new report: sent at once as `NAMED_VALUE_FLOAT`s (and `WIND`).
+    pub fn report(&mut self, r: WindReport, counters: &mut HealthCounters) {
+        counters.received += 1;
+        self.report = Some(r);
+        for value in named_values(&r) {
+            self.link
+                .send(&MavMessage::NAMED_VALUE_FLOAT(value), counters);
+        }
+        if self.ardupilot_wind {
+            let w = wind(&r, self.latest.as_ref());
+            self.link.send(&MavMessage::WIND(w), counters);
+        }
+    }
+
+    /// Sends what is due at `now`: the `WIND_COV` of an estimate not sent yet, the HEARTBEAT.
+    pub fn due(&mut self, now: Instant, counters: &mut HealthCounters) {
+        if now >= self.next_cov {
+            self.next_cov = (self.next_cov + self.period).max(now);
+            // Each estimate goes out at most once: no estimate, no WIND_COV.
+            if let Some(e) = self.latest.filter(|e| self.sent_t_ns != Some(e.t_ns)) {
+                let cov = wind_cov(&e, self.report.as_ref());
+                self.link.send(&MavMessage::WIND_COV(cov), counters);
+                counters.latency_from(e.ingest_ns);
+                self.sent_t_ns = Some(e.t_ns);
+            }
+        }
+        if now >= self.next_heartbeat {
+            self.next_heartbeat = (self.next_heartbeat + Duration::from_secs(1)).max(now);
+            self.link
+                .send(&heliwind_shared::mavlink::heartbeat(), counters);
         }
     }
 }

@@ -8,12 +8,11 @@ use clap::Parser;
 use heliwind_estimator::config::{EstimatorConfig, WakeMode};
 use heliwind_estimator::inbox::Inbox;
 use heliwind_estimator::latency::Latency;
+use heliwind_estimator::ports::Ports;
 use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::cli::ServiceArgs;
-use heliwind_shared::ipc::mono_ns;
-use heliwind_shared::service::{self, Service};
-use heliwind_shared::topics;
+use heliwind_shared::service::{self, Pass, Service};
 use heliwind_shared::vehicle::Vehicle;
 
 /// Estimates the 3-D wind from INS/GPS, Pitot and the flight controls.
@@ -49,87 +48,25 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let vehicle = Vehicle::load_or_default(args.vehicle.as_deref())?;
-    for w in vehicle.warnings() {
-        tracing::warn!("{w}");
-    }
     let config = EstimatorConfig::load_or_default(args.service.config.as_deref())?;
     let mut stage = Stage::new(&vehicle, &config).context("building the filter")?;
     // The config's [realtime] table, overridden by the command line.
     let rt = config.realtime;
     let poll = args.poll || rt.wake == WakeMode::Poll;
-    let granted = realtime::apply(&Realtime {
+    realtime::apply(&Realtime {
         lock_memory: args.lock_memory || rt.lock_memory,
         fifo_priority: args.rt_priority.or(rt.fifo_priority),
         cpu: args.cpu.or(rt.cpu),
     });
-    for w in &granted.warnings {
-        tracing::warn!("real-time: {w}");
-    }
 
     let mut service = Service::open("estimator", &args.service)?;
-    let ctx = service.ctx();
-    // The filter steps on IMU samples, so only the IMU wakes the loop; the other inputs are
-    // drained on each wake-up, after the IMU (see `inbox`).
-    let imu = ctx.subscriber(config.inputs.imu, !poll)?;
-    let ins = ctx.subscriber(topics::SENSORS_INS, false)?;
-    let air = ctx.subscriber(topics::SENSORS_AIR, false)?;
-    let controls = ctx.subscriber(topics::FCS_CONTROLS, false)?;
-    let notch_status = ctx.subscriber(topics::FILTERED_IMU_STATUS, false)?;
-    let wind = ctx.publisher(topics::ESTIMATE_WIND)?;
-    let state = ctx.publisher(topics::ESTIMATE_STATE)?;
-    let mut inbox = Inbox::new();
-    let mut latency = Latency::new();
-
-    let pass = |pass: &mut service::Pass<'_>| -> anyhow::Result<()> {
-        while let Some(m) = imu.receive()? {
-            inbox.imu(m);
-        }
-        while let Some(m) = controls.receive()? {
-            inbox.controls(m);
-        }
-        while let Some(m) = ins.receive()? {
-            inbox.ins(m);
-        }
-        while let Some(m) = air.receive()? {
-            inbox.air(m);
-        }
-        while let Some(m) = notch_status.receive()? {
-            inbox.notch_status(m);
-        }
-        let mut failed = None;
-        inbox.release(&mut stage, pass.horizon(), |sample, out| {
-            if let Some(e) = out.estimate {
-                failed = wind.publish(e).err().or(failed.take());
-            }
-            if let Some(s) = out.state {
-                failed = state.publish(s).err().or(failed.take());
-            }
-            if sample.ingest_ns > 0 {
-                latency.record(mono_ns().saturating_sub(sample.ingest_ns));
-            }
-            pass.processed(sample.t_ns, sample.ingest_ns);
-        });
-        if let Some(err) = failed {
-            return Err(err.into());
-        }
-        let c = stage.counters();
-        let counters = pass.counters();
-        counters.received = c.received;
-        counters.rejected = c.rejected;
-        counters.published = wind.published() + state.published();
-        counters.dropped = imu.dropped()
-            + ins.dropped()
-            + air.dropped()
-            + controls.dropped()
-            + notch_status.dropped()
-            + inbox.refused();
-        Ok(())
-    };
+    let ports = Ports::open(service.ctx(), config.inputs.imu, poll)?;
+    let (mut inbox, mut latency) = (Inbox::new(), Latency::new());
+    let mut pass = |p: &mut Pass<'_>| ports.pass(&mut inbox, &mut stage, &mut latency, p);
     if poll {
-        service.run_polling(pass)?;
+        service.run_polling(|p| Ok(pass(p)?))?;
     } else {
-        let inputs: Vec<_> = imu.listener().into_iter().collect();
-        service.run(&inputs, pass)?;
+        service.run(ports.wakers(), |p| Ok(pass(p)?))?;
     }
     if let Some(path) = &args.latency_report {
         latency

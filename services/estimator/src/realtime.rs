@@ -31,8 +31,17 @@ fn os_error(what: &str) -> String {
     format!("{what}: {}", std::io::Error::last_os_error())
 }
 
-/// Applies `rt` to the calling process.
+/// Applies `rt` to the calling process and logs a warning for each part the system refused
+/// (the service runs on: that is the deployment's to fix).
 pub fn apply(rt: &Realtime) -> Granted {
+    let granted = try_apply(rt);
+    for w in &granted.warnings {
+        tracing::warn!("real-time: {w}");
+    }
+    granted
+}
+
+fn try_apply(rt: &Realtime) -> Granted {
     let mut g = Granted::default();
     if rt.lock_memory {
         // SAFETY: mlockall takes flags only.

@@ -211,6 +211,10 @@ impl Stage {
     /// Builds the stage for `vehicle` with `config`.
     pub fn new(vehicle: &Vehicle, config: &EstimatorConfig) -> Result<Stage, StageError> {
         let filter = AnyFilter::new(vehicle, &config.filter)?;
+        // Entries of the file the model does not use: said once, where the model is built.
+        for w in vehicle.warnings() {
+            tracing::warn!("{w}");
+        }
         let trim_controls = filter.model().trim_controls();
         Ok(Stage {
             filter,

@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use heliwind_shared::capture::{CaptureError, CaptureWriter, read_capture_lenient};
+use heliwind_shared::cli::{check_output_file, refuse_output_over_inputs};
 
 /// What recovery found.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -14,6 +15,19 @@ pub struct Recovered {
     pub messages: usize,
     /// Why the input ended early, if it did.
     pub damage: Option<String>,
+}
+
+/// `heliwind-logger --recover`: checks that `out` can be written and is not `broken` itself,
+/// recovers, and says what it did.
+pub fn recover_into(broken: &Path, out: &Path) -> anyhow::Result<String> {
+    refuse_output_over_inputs(out, &[("file to recover", broken)])?;
+    check_output_file(out)?;
+    let r = recover(broken, out)?;
+    let mut said = format!("recovered {} messages into {}", r.messages, out.display());
+    if let Some(damage) = r.damage {
+        said.push_str(&format!("\nthe input ended early: {damage}"));
+    }
+    Ok(said)
 }
 
 /// Copies every readable message of `broken` into a complete file at `out`.

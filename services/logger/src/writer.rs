@@ -37,15 +37,33 @@ pub struct LogPolicy {
     pub fsync_on_flush: bool,
 }
 
-impl LogPolicy {
-    /// The policy from the command line's units (s, MiB, min): a flush interval must be positive
-    /// and finite, a rotation time finite and not negative (0: never).
-    pub fn from_options(
-        flush_interval_s: f64,
-        rotate_mib: u64,
-        rotate_min: f64,
-        fsync_on_flush: bool,
-    ) -> Result<Self, BadInput> {
+/// The policy's options on the logger's command line, in its units (s, MiB, min).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct LogOptions {
+    /// Close the open chunk at least this often, s (bounds what a crash loses).
+    #[arg(long, default_value_t = 0.5)]
+    pub flush_interval_s: f64,
+    /// Start a new file after this many MiB (0: never).
+    #[arg(long, default_value_t = 0)]
+    pub rotate_mib: u64,
+    /// Start a new file after this many minutes (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub rotate_min: f64,
+    /// fsync after every flush (survives a power cut of the host, costs I/O).
+    #[arg(long)]
+    pub fsync: bool,
+}
+
+impl LogOptions {
+    /// The policy: a flush interval must be positive and finite, a rotation time finite and
+    /// not negative (0: never).
+    pub fn policy(&self) -> Result<LogPolicy, BadInput> {
+        let LogOptions {
+            flush_interval_s,
+            rotate_mib,
+            rotate_min,
+            fsync,
+        } = *self;
         if !(flush_interval_s.is_finite() && flush_interval_s > 0.0) {
             return Err(BadInput(format!(
                 "--flush-interval-s must be a positive number of seconds, got {flush_interval_s}"
@@ -60,7 +78,7 @@ impl LogPolicy {
             flush_interval_ns: (flush_interval_s * 1e9) as u64,
             rotate_bytes: rotate_mib.saturating_mul(1024 * 1024),
             rotate_ns: (rotate_min * 60e9) as u64,
-            fsync_on_flush,
+            fsync_on_flush: fsync,
         })
     }
 }
@@ -128,6 +146,19 @@ impl core::fmt::Debug for LogWriter {
 }
 
 impl LogWriter {
+    /// [`LogWriter::create`] with `overwrite`, else [`LogWriter::create_new`].
+    pub fn open(
+        base: &Path,
+        overwrite: bool,
+        policy: LogPolicy,
+        now_ns: u64,
+    ) -> Result<Self, CaptureError> {
+        match overwrite {
+            true => Self::create(base, policy, now_ns),
+            false => Self::create_new(base, policy, now_ns),
+        }
+    }
+
     /// Creates the first file at `base`; `now_ns` is host time.
     pub fn create(base: &Path, policy: LogPolicy, now_ns: u64) -> Result<Self, CaptureError> {
         let current = CaptureWriter::create(base)?;
@@ -231,7 +262,14 @@ impl LogWriter {
         {
             writer.finish()?;
         }
-        Ok(self.counters)
+        let c = self.counters;
+        tracing::info!(
+            written = c.written,
+            dropped = c.dropped,
+            files = c.files,
+            "log closed"
+        );
+        Ok(c)
     }
 
     /// Counters so far.

@@ -37,13 +37,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let rotor = service.ctx().subscriber(topics::SENSORS_ROTOR, true)?;
     let filtered = service.ctx().publisher(topics::FILTERED_IMU)?;
     let status = service.ctx().publisher(topics::FILTERED_IMU_STATUS)?;
-    let inputs: Vec<_> = [raw.listener(), rotor.listener()]
-        .into_iter()
-        .flatten()
-        .collect();
     let mut merge = TimeMerge::new();
     let mut last_flags = None;
-    service.run(&inputs, |pass| {
+    service.run([raw.listener(), rotor.listener()], |pass| {
         while let Some(imu) = raw.receive()? {
             merge.imu(imu);
         }

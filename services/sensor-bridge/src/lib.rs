@@ -7,6 +7,7 @@
 //! - [`mavlink`]: the autopilot's MAVLink messages become the same raw samples;
 //! - [`live`]: the live source — the link, its reader thread, reordering, silence, HEARTBEAT;
 //! - [`replay`]: a capture published at real time × rate or paced by acknowledgement;
+//! - [`options`]: the command line, and the options of the two sources;
 //! - [`ports`]: the raw topics' publishers and the watermark;
 //! - [`pacing`]: when the next sample may go out: at real time × rate, or — for `--max` —
 //!   by acknowledgement, never more than a bounded window of vehicle time ahead of the slowest
@@ -14,6 +15,7 @@
 
 pub mod live;
 pub mod mavlink;
+pub mod options;
 pub mod pacing;
 pub mod ports;
 pub mod replay;

@@ -30,8 +30,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let estimates = service.ctx().subscriber(topics::ESTIMATE_WIND, true)?;
     let primary = service.ctx().publisher(topics::WIND_REPORT)?;
     let windows = service.ctx().publisher(topics::WIND_REPORT_WINDOWS)?;
-    let inputs: Vec<_> = estimates.listener().into_iter().collect();
-    service.run(&inputs, |pass| {
+    service.run([estimates.listener()], |pass| {
         while let Some(estimate) = estimates.receive()? {
             if let Some(round) = stage.push(&estimate) {
                 // The first window is the primary report; every window goes on the other topic.
