@@ -103,8 +103,8 @@ pub struct ReplayOutcome {
     pub wall_s: f64,
 }
 
-/// The services in the order they are started (consumers first) and stopped (logger last).
-const CONSUMERS: [&str; 4] = ["logger", "wind-stats", "estimator", "notch-filter"];
+/// The consumers in the order they are started, and stopped in reverse (logger last).
+const CONSUMERS: [&str; 4] = topics::CONSUMERS;
 
 /// Children killed (by pid) if the orchestration fails half-way.
 struct Services {
@@ -422,9 +422,9 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     // Everything is processed and logged (sensor-bridge waited for the acknowledgements):
     // stop the processing services, then the logger, so that their last health is logged.
     let mut used = BTreeMap::new();
-    for service in ["notch-filter", "estimator", "wind-stats", "logger"] {
+    for service in CONSUMERS.iter().rev() {
         if let Some(child) = services.get(service) {
-            used.insert(service.to_owned(), resources(child.id()));
+            used.insert((*service).to_owned(), resources(child.id()));
         }
         match services.stop(service, Duration::from_secs(5)) {
             Some(status) if status.success() => {}
@@ -839,31 +839,24 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         }
         a
     };
-    let mut set: Vec<Supervised> = [
-        "logger",
-        "wind-stats",
-        "estimator",
-        "notch-filter",
-        "sensor-bridge",
-        "downlink",
-    ]
-    .into_iter()
-    .filter(|name| match *name {
-        "sensor-bridge" => plan.capture.is_some() || plan.mavlink.is_some(),
-        "downlink" => plan.downlink.is_some(),
-        _ => true,
-    })
-    .map(|name| Supervised {
-        name,
-        args: args_of(name),
-        child: None,
-        restarts: 0,
-        next_start: Instant::now(),
-        started_at: Instant::now(),
-        done: false,
-        error: Arc::new(Mutex::new(None)),
-    })
-    .collect();
+    let mut set: Vec<Supervised> = topics::START_ORDER
+        .into_iter()
+        .filter(|name| match *name {
+            "sensor-bridge" => plan.capture.is_some() || plan.mavlink.is_some(),
+            "downlink" => plan.downlink.is_some(),
+            _ => true,
+        })
+        .map(|name| Supervised {
+            name,
+            args: args_of(name),
+            child: None,
+            restarts: 0,
+            next_start: Instant::now(),
+            started_at: Instant::now(),
+            done: false,
+            error: Arc::new(Mutex::new(None)),
+        })
+        .collect();
     let mut refused = None;
     if plan.capture.is_none() && plan.mavlink.is_none() {
         tracing::info!(

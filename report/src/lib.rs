@@ -41,7 +41,7 @@
 pub mod accuracy;
 pub mod analysis;
 pub mod error;
-pub mod frames;
+pub use heliwind_shared::frames;
 pub mod frequency;
 pub mod health;
 pub mod lag;

@@ -8,6 +8,7 @@
 //! - [`pacing`]: watermarks and acknowledgements, so that a replay loses nothing whatever its gaps;
 //! - [`service`]: the service runtime (signals, health, acknowledgement, the loop);
 //! - [`capture`]: MCAP captures and logs (JSON + JSON Schema, chunked, zstd);
+//! - [`frames`]: the DCM, knots, the wind's direction, angle wrapping;
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
 //! - `mavlink` (feature `mavlink`): the link helpers sensor-bridge and downlink share;
 //! - [`limits`]: the physical ranges of the signals;
@@ -16,6 +17,7 @@
 pub mod capture;
 pub mod cli;
 pub mod config;
+pub mod frames;
 pub mod ipc;
 pub mod limits;
 #[cfg(feature = "mavlink")]

@@ -43,6 +43,22 @@ pub const SERVICES: [&str; 6] = [
     "downlink",
 ];
 
+/// The order a pipeline starts its services in: every consumer before what it consumes from
+/// (so that no first sample finds it missing), the logger first, the source after the
+/// consumers, the downlink last. They stop in the reverse order of the consumers, the logger
+/// last, so that every last health sample is logged.
+pub const START_ORDER: [&str; 6] = [
+    "logger",
+    "wind-stats",
+    "estimator",
+    "notch-filter",
+    "sensor-bridge",
+    "downlink",
+];
+
+/// The services that acknowledge what they processed (a replay paces on them), in start order.
+pub const CONSUMERS: [&str; 4] = ["logger", "wind-stats", "estimator", "notch-filter"];
+
 /// iceoryx2 settings of a topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
@@ -247,6 +263,13 @@ mod tests {
 
     #[test]
     fn every_service_has_a_health_topic() {
+        let mut started = START_ORDER;
+        started.sort_unstable();
+        let mut services = SERVICES;
+        services.sort_unstable();
+        assert_eq!(started, services);
+        assert!(CONSUMERS.iter().all(|c| progress_topic(c).is_some()));
+        assert_eq!(START_ORDER[..4], CONSUMERS);
         for s in SERVICES {
             assert_eq!(health_topic(s).unwrap().name(), format!("/health/{s}"));
             assert!(spec(&format!("/health/{s}")).is_some());

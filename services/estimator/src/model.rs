@@ -58,8 +58,7 @@
 //!
 //! Everything after construction is allocation-free, fixed-size and cannot fail.
 
-use std::f64::consts::PI;
-
+use heliwind_shared::frames;
 use heliwind_shared::vehicle::{Trim, Vehicle};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use thiserror::Error;
@@ -210,20 +209,8 @@ pub struct Model {
 
 /// The direction cosine matrix `C_I^B` (Eq. 7): NED components to body FRD components.
 pub fn dcm_inertial_to_body(phi: f64, theta: f64, psi: f64) -> Matrix3<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    Matrix3::new(
-        cp * ct,
-        sp * ct,
-        -st,
-        cp * st * sf - sp * cf,
-        sp * st * sf + cp * cf,
-        ct * sf,
-        cp * st * cf + sp * sf,
-        sp * st * cf - cp * sf,
-        ct * cf,
-    )
+    let c = frames::dcm_ned_to_body([phi, theta, psi]);
+    Matrix3::from_fn(|i, j| c[i][j])
 }
 
 /// Specific gravity in body axes (Eq. 9), m/s².
@@ -248,18 +235,7 @@ pub fn euler_rates(phi: f64, theta: f64, omega: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(p + qr * st / ct, q * cf - r * sf, qr / ct)
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_pi(angle: f64) -> f64 {
-    if angle > -PI && angle <= PI {
-        return angle;
-    }
-    let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
-    if wrapped <= -PI {
-        wrapped + 2.0 * PI
-    } else {
-        wrapped
-    }
-}
+pub use heliwind_shared::frames::wrap_pi;
 
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)

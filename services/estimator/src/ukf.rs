@@ -278,11 +278,8 @@ fn finite<const R: usize, const C: usize>(
     }
 }
 
-/// Wraps an angle to (−π, π], rad.
-pub fn wrap_angle(a_rad: f64) -> f64 {
-    let r = (a_rad + PI).rem_euclid(2.0 * PI) - PI;
-    if r <= -PI { r + 2.0 * PI } else { r }
-}
+/// Wraps an angle to (−π, π], rad (the one wrap of heliwind: `heliwind_shared::frames`).
+pub use heliwind_shared::frames::wrap_pi as wrap_angle;
 
 /// A `[bool; K]` mask with `true` at the given indices (angle rows, active rows, a group).
 pub fn index_mask<const K: usize>(

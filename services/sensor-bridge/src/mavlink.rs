@@ -34,6 +34,7 @@
 use std::collections::VecDeque;
 
 use heliwind_shared::capture::AnyMessage;
+use heliwind_shared::frames::wrap_pi;
 use heliwind_shared::messages::{Air, Controls, Imu, Ins};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::mavlink::{AirspeedFrom, ControlsFrom, MAX_OUTPUTS, MavlinkMap};
@@ -460,13 +461,6 @@ fn air_sample(t_ns: u64, airspeed_mps: f64, density_kgpm3: f64) -> Sample {
             ..Air::default()
         }),
     }
-}
-
-/// An angle difference wrapped to (−π, π].
-fn wrap_pi(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let w = (a + PI).rem_euclid(TAU) - PI;
-    if w == -PI { PI } else { w }
 }
 
 /// Samples in flight in a [`Reorder`] (seconds of a fast link).

@@ -8,6 +8,7 @@
 use std::collections::BTreeMap;
 
 use heliwind_shared::capture::{AnyMessage, Capture, CaptureError};
+use heliwind_shared::frames::{dcm_ned_to_body, rotate_back};
 use heliwind_shared::messages::{Imu, Ins};
 use heliwind_shared::topics;
 
@@ -75,18 +76,10 @@ pub fn correct_ins_lever_arm(ins: &mut Ins, gyro_radps: [f64; 3], offset_m: [f64
     let [p, q, r] = gyro_radps;
     let [x, y, z] = offset_m;
     let v_body = [q * z - r * y, r * x - p * z, p * y - q * x];
-    let [phi, theta, psi] = ins.euler_rad;
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
     // Cᵀ = C_B^I, the transpose of the paper's Eq. 7.
-    let c = [
-        [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-        [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-        [-st, ct * sf, ct * cf],
-    ];
-    for (i, row) in c.iter().enumerate() {
-        ins.vel_ned_mps[i] -= row[0] * v_body[0] + row[1] * v_body[1] + row[2] * v_body[2];
+    let v_ned = rotate_back(&dcm_ned_to_body(ins.euler_rad), v_body);
+    for (v, d) in ins.vel_ned_mps.iter_mut().zip(v_ned) {
+        *v -= d;
     }
 }
 

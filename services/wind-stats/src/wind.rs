@@ -52,15 +52,14 @@
 //! `fill` and [`flags::REINITIALISED`] saying why it ages); with
 //! `clear_on_reinit` the windows start afresh instead.
 
+use heliwind_shared::frames::{dcm_ned_to_body, direction_from_deg, kt};
+
 use crate::config::WindStatsConfig;
 use crate::moving::{BlockSample, Moments, MovingStats, PushOutcome};
 
 /// Gap rule of the contract: a gap longer than this between consecutive
 /// estimates counts as uncovered, ns (0.1 s).
 pub const COVERAGE_GAP_NS: u64 = 100_000_000;
-
-/// Knots per m/s (1 kt = 1852/3600 m/s).
-pub const KT_PER_MPS: f64 = 3600.0 / 1852.0;
 
 /// A wind component beyond this is not wind but a broken estimate, m/s.
 pub const MAX_WIND_MPS: f64 = 1000.0;
@@ -203,7 +202,7 @@ struct WindSample {
 impl BlockSample<4> for WindSample {
     #[inline]
     fn blocks(&self) -> [[f64; 3]; 4] {
-        let c = dcm_ned_to_body(&self.euler_rad);
+        let c = dcm_ned_to_body(self.euler_rad);
         let w = &self.wind_ned_mps;
         let z = |row: &[f64; 3]| {
             [
@@ -214,33 +213,6 @@ impl BlockSample<4> for WindSample {
         };
         [*w, z(&c[0]), z(&c[1]), z(&c[2])]
     }
-}
-
-/// `C_I^B`, the NED-to-body direction cosine matrix of 3-2-1 Euler angles
-/// `[Φ, Θ, Ψ]` (the paper's Eq. 7): `V_B = C_I^B V_I`.
-pub fn dcm_ned_to_body(euler_rad: &[f64; 3]) -> [[f64; 3]; 3] {
-    let (sf, cf) = euler_rad[0].sin_cos();
-    let (st, ct) = euler_rad[1].sin_cos();
-    let (sp, cp) = euler_rad[2].sin_cos();
-    [
-        [cp * ct, sp * ct, -st],
-        [cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf],
-        [cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf],
-    ]
-}
-
-/// Meteorological direction (where the wind comes from) of the wind vector
-/// `[W_N, W_E]` (where the air goes to), degrees in [0, 360): Eq. 3,
-/// `atan2(−W_E, −W_N)`. 0 for a zero vector.
-pub fn direction_from_deg(wind_ne_mps: [f64; 2]) -> f64 {
-    let [n, e] = wind_ne_mps;
-    if n == 0.0 && e == 0.0 {
-        return 0.0;
-    }
-    let deg = (-e).atan2(-n).to_degrees();
-    let wrapped = if deg < 0.0 { deg + 360.0 } else { deg };
-    // −tiny + 360 rounds to 360, which is not in [0, 360).
-    if wrapped >= 360.0 { 0.0 } else { wrapped }
 }
 
 /// Intensity class (0 none, 1 light, 2 moderate, 3 severe) whose
@@ -472,8 +444,8 @@ fn summarise(m: &Moments<4>, calm_speed_mps: f64) -> (u32, WindSummary) {
     let summary = WindSummary {
         sustained_ned_mps: w0,
         speed_mps: speed,
-        speed_kt: speed * KT_PER_MPS,
-        direction_from_deg: direction_from_deg(w0),
+        speed_kt: kt(speed),
+        direction_from_deg: direction_from_deg(w0[0], w0[1]),
         turbulence_std_body_mps: [std(z_x, &v), std(z_y, &v), std(z_z, &v)],
         turbulence_std_wind_mps: [std(wind, &along), std(wind, &across), vertical],
         intensity: intensity_class(vertical),
@@ -514,7 +486,7 @@ mod tests {
 
     #[test]
     fn dcm_of_zero_attitude_is_identity() {
-        let c = dcm_ned_to_body(&[0.0; 3]);
+        let c = dcm_ned_to_body([0.0; 3]);
         for (i, row) in c.iter().enumerate() {
             for (j, e) in row.iter().enumerate() {
                 assert_eq!(*e, if i == j { 1.0 } else { 0.0 });
@@ -524,7 +496,7 @@ mod tests {
 
     #[test]
     fn yaw_east_puts_an_east_wind_on_the_nose() {
-        let c = dcm_ned_to_body(&[0.0, 0.0, std::f64::consts::FRAC_PI_2]);
+        let c = dcm_ned_to_body([0.0, 0.0, std::f64::consts::FRAC_PI_2]);
         let b: Vec<f64> = c.iter().map(|r| r[1]).collect();
         assert!((b[0] - 1.0).abs() < 1e-15 && b[1].abs() < 1e-15);
     }

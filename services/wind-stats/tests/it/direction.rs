@@ -1,5 +1,5 @@
+use heliwind_shared::frames::direction_from_deg;
 use heliwind_shared::messages::{WindEstimate, WindReport, status};
-use heliwind_wind_stats::wind::direction_from_deg;
 use heliwind_wind_stats::{WindStatsConfig, WindStatsStage, flags};
 
 use crate::{MS, S};
@@ -85,11 +85,11 @@ fn compass_points_follow_the_meteorological_convention() {
         ([0.0, 5.0], 270.0),
         ([-5.0, 5.0], 315.0),
     ] {
-        let d = direction_from_deg(wind);
+        let d = direction_from_deg(wind[0], wind[1]);
         assert!((d - expected).abs() < 1e-12, "{wind:?}: {d}");
     }
     // Just west of north stays below 360 and does not wrap to a negative angle.
-    let d = direction_from_deg([-5.0, 1e-17]);
+    let d = direction_from_deg(-5.0, 1e-17);
     assert!((0.0..360.0).contains(&d), "{d}");
 }
 

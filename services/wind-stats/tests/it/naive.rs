@@ -3,9 +3,9 @@
 //! with its own attitude and the report's W0), with none of the running sums
 //! or the z-vector algebra of the library.
 
+use heliwind_shared::frames::{KT_PER_MPS, dcm_ned_to_body, direction_from_deg};
 use heliwind_wind_stats::wind::{
-    COVERAGE_GAP_NS, KT_PER_MPS, MAX_WIND_MPS, Quality, WindObservation, dcm_ned_to_body,
-    direction_from_deg, flags, intensity_class,
+    COVERAGE_GAP_NS, MAX_WIND_MPS, Quality, WindObservation, flags, intensity_class,
 };
 
 /// The reference report of a window of `window_s` at the time of the last
@@ -83,7 +83,7 @@ pub fn reference(
         };
         if usable && in_window {
             let inside = t - (t - w).max(start);
-            used.push((inside as f64, o.wind_ned_mps, dcm_ned_to_body(&o.euler_rad)));
+            used.push((inside as f64, o.wind_ned_mps, dcm_ned_to_body(o.euler_rad)));
         }
     }
     let history_start = obs[0].t_ns as i128;
@@ -126,7 +126,7 @@ pub fn reference(
         sustained: w0,
         speed_mps: speed,
         speed_kt: speed * KT_PER_MPS,
-        direction_from_deg: direction_from_deg(w0),
+        direction_from_deg: direction_from_deg(w0[0], w0[1]),
         var_body,
         var_wind,
         intensity: intensity_class(var_wind[2].max(0.0).sqrt()),

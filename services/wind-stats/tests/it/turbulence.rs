@@ -1,4 +1,4 @@
-use heliwind_wind_stats::wind::dcm_ned_to_body;
+use heliwind_shared::frames::dcm_ned_to_body;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -27,7 +27,7 @@ fn check_known_turbulence(attitude: impl Fn(f64) -> [f64; 3]) {
     for i in 0..180 * RATE_HZ {
         let t_ns = i * dt_ns;
         let euler = attitude(t_ns as f64 * 1e-9);
-        let c = dcm_ned_to_body(&euler);
+        let c = dcm_ned_to_body(euler);
         let body = [0, 1, 2].map(|k| SIGMA_BODY[k] * unit.sample(&mut rng));
         let gust = transpose_times(&c, &body);
         let w = [0, 1, 2].map(|k| SUSTAINED[k] + gust[k]);

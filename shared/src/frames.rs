@@ -1,13 +1,21 @@
-//! Frames, units and the meteorological wind: the DCM `C_I^B` of the paper's Eq. 7 (3-2-1 Euler
-//! angles, NED to body FRD), knots, the direction the wind comes *from* (Eq. 3 and the contract)
-//! and the wrapping of direction differences.
+//! Frames, units and the meteorological wind, with one owner: the DCM `C_I^B` of the paper's
+//! Eq. 7 (3-2-1 Euler angles, NED to body FRD), knots, the direction the wind comes *from*
+//! (Eq. 3 and the contract), and the wrapping of angles and direction differences.
+//!
+//! Every heliwind crate uses these — except the simulator, which keeps its own copies on
+//! purpose: it is the independent truth the estimator is scored against.
+
+use std::f64::consts::{PI, TAU};
 
 /// Metres per second in one knot (1 kt = 1852/3600 m/s).
 pub const MPS_PER_KT: f64 = 1852.0 / 3600.0;
 
+/// Knots per m/s.
+pub const KT_PER_MPS: f64 = 3600.0 / 1852.0;
+
 /// m/s to knots.
 pub fn kt(mps: f64) -> f64 {
-    mps / MPS_PER_KT
+    mps * KT_PER_MPS
 }
 
 /// The DCM `C_I^B(Φ, Θ, Ψ)` of Eq. 7, rows = body axes: `v_body = C · v_ned`.
@@ -17,9 +25,9 @@ pub fn dcm_ned_to_body(euler_rad: [f64; 3]) -> [[f64; 3]; 3] {
     let (st, ct) = theta.sin_cos();
     let (sp, cp) = psi.sin_cos();
     [
-        [ct * cp, ct * sp, -st],
-        [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
-        [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
+        [cp * ct, sp * ct, -st],
+        [cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf],
+        [cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf],
     ]
 }
 
@@ -29,6 +37,15 @@ pub fn rotate(c: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
         c[0][0] * v[0] + c[0][1] * v[1] + c[0][2] * v[2],
         c[1][0] * v[0] + c[1][1] * v[1] + c[1][2] * v[2],
         c[2][0] * v[0] + c[2][1] * v[1] + c[2][2] * v[2],
+    ]
+}
+
+/// `Cᵀ · v`: a body vector back to NED, with `c` from [`dcm_ned_to_body`].
+pub fn rotate_back(c: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    [
+        c[0][0] * v[0] + c[1][0] * v[1] + c[2][0] * v[2],
+        c[0][1] * v[0] + c[1][1] * v[1] + c[2][1] * v[2],
+        c[0][2] * v[0] + c[1][2] * v[1] + c[2][2] * v[2],
     ]
 }
 
@@ -44,6 +61,19 @@ pub fn direction_from_deg(north_mps: f64, east_mps: f64) -> f64 {
         return 0.0;
     }
     wrap_360((-east_mps).atan2(-north_mps).to_degrees())
+}
+
+/// An angle wrapped to (−π, π], rad; one already there is returned unchanged.
+pub fn wrap_pi(angle: f64) -> f64 {
+    if angle > -PI && angle <= PI {
+        return angle;
+    }
+    let wrapped = (angle + PI).rem_euclid(TAU) - PI;
+    if wrapped <= -PI {
+        wrapped + TAU
+    } else {
+        wrapped
+    }
 }
 
 /// An angle in degrees wrapped to [0, 360).
@@ -66,7 +96,7 @@ pub fn unwrap_rad(angles: &mut [f64]) {
         let raw = *a;
         if let Some(p) = previous {
             let d = raw + offset - p;
-            offset -= std::f64::consts::TAU * (d / std::f64::consts::TAU).round();
+            offset -= TAU * (d / TAU).round();
         }
         *a = raw + offset;
         previous = Some(*a);
@@ -97,9 +127,20 @@ mod tests {
     #[test]
     fn yaw_rotates_north_into_body_x() {
         // Heading east: a north wind vector has body components x = 0, y = −1.
-        let c = dcm_ned_to_body([0.0, 0.0, std::f64::consts::FRAC_PI_2]);
+        let c = dcm_ned_to_body([0.0, 0.0, PI / 2.0]);
         let b = rotate(&c, [1.0, 0.0, 0.0]);
         assert!(b[0].abs() < 1e-12 && (b[1] + 1.0).abs() < 1e-12 && b[2].abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotating_back_undoes_the_rotation() {
+        let c = dcm_ned_to_body([0.2, -0.4, 2.5]);
+        let v = [1.0, -2.0, 0.5];
+        let back = rotate_back(&c, rotate(&c, v));
+        assert!(
+            back.iter().zip(v).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{back:?}"
+        );
     }
 
     #[test]
@@ -108,6 +149,16 @@ mod tests {
         let c = dcm_ned_to_body([0.0, 0.3, 0.0]);
         let b = rotate(&c, [0.0, 0.0, 1.0]);
         assert!((b[0] + 0.3f64.sin()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn angles_wrap_into_minus_pi_to_pi() {
+        assert_eq!(wrap_pi(0.1), 0.1);
+        assert_eq!(wrap_pi(PI), PI);
+        assert_eq!(wrap_pi(-PI), PI);
+        assert!((wrap_pi(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
+        assert!((wrap_pi(-7.0) - (-7.0 + TAU)).abs() < 1e-12);
+        assert!(wrap_pi(f64::NAN).is_nan());
     }
 
     #[test]
