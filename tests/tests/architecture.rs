@@ -47,7 +47,7 @@ fn heliwind_deps(dir: &Path, table: &str) -> (String, Vec<String>) {
 #[test]
 fn every_crate_depends_only_on_what_the_architecture_allows() {
     let members = members();
-    assert_eq!(members.len(), 11, "{members:?}");
+    assert_eq!(members.len(), 12, "{members:?}");
     for dir in &members {
         let (name, deps) = heliwind_deps(dir, "dependencies");
         let allowed: &[&str] = match name.as_str() {
@@ -62,6 +62,8 @@ fn every_crate_depends_only_on_what_the_architecture_allows() {
             | "heliwind-sim"
             | "heliwind-report" => &["heliwind-shared"],
             "heliwind-tests" => &["heliwind-shared", "heliwind-sim"],
+            // What tests share; never a normal dependency of anything (checked below).
+            "heliwind-testkit" => &[],
             // The command may use everything; nothing uses it.
             "heliwind" => continue,
             other => panic!("{other}: a crate docs/architecture.md does not place"),
@@ -72,6 +74,10 @@ fn every_crate_depends_only_on_what_the_architecture_allows() {
                 "{name} depends on {d}: docs/architecture.md allows only {allowed:?}"
             );
         }
+        assert!(
+            !deps.iter().any(|d| d == "heliwind-testkit"),
+            "{name} depends on heliwind-testkit outside its dev-dependencies"
+        );
         let (_, dev) = heliwind_deps(dir, "dev-dependencies");
         assert!(
             !deps.iter().chain(&dev).any(|d| d == "heliwind"),

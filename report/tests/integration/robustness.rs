@@ -84,21 +84,21 @@ fn the_same_log_gives_the_same_summary_twice() {
     let truth = turbulent_wind(150.0, 44, wind_from(10.0, 45.0), [0.5; 3], 1.0);
     let est: Vec<[f64; 3]> = truth.iter().map(|w| rotate_horizontal(*w, 3.0)).collect();
     let c = capture(&est, Some(&truth), 1.0);
-    let a = serde_json::to_string(&analyse(&c, ReferenceChoice::Auto).unwrap()).unwrap();
+    let first = analyse(&c, ReferenceChoice::Auto).unwrap();
+    // Two empty summaries would be "the same": this one has an evaluated primary window.
+    assert!(first.primary().unwrap().evaluated);
+    let a = serde_json::to_string(&first).unwrap();
     let b = serde_json::to_string(&analyse(&c, ReferenceChoice::Auto).unwrap()).unwrap();
     assert_eq!(a, b);
 }
 
 #[test]
-fn a_six_minute_log_is_analysed_in_a_few_seconds() {
+fn a_six_minute_log_is_analysed() {
+    // How fast is a benchmark's question (`cargo bench -p heliwind-report`), not a test's.
     let truth = turbulent_wind(360.0, 45, wind_from(10.0, 45.0), [0.8, 0.8, 0.4], 1.0);
     let c = capture(&truth, Some(&truth), 1.0);
-    let start = std::time::Instant::now();
     let s = analyse(&c, ReferenceChoice::Auto).unwrap();
-    let elapsed = start.elapsed();
     assert!(s.primary().unwrap().evaluated);
-    // Generous: shared CI cores. Measured about 0.15 s (debug build, this crate at opt-level 3).
-    assert!(elapsed.as_secs_f64() < 10.0, "{elapsed:?}");
 }
 
 #[test]

@@ -14,8 +14,6 @@
 //! The case count is bounded for CI (`FUZZ_CASES`, default 256 per property, a few seconds in
 //! all); `scripts/fuzz.sh` runs the same properties longer.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::io::Cursor;
 use std::path::PathBuf;
 
@@ -29,58 +27,12 @@ use heliwind_shared::topics;
 use heliwind_shared::vehicle::Vehicle;
 use proptest::prelude::*;
 
+use heliwind_testkit::peak_allocation;
+
 /// Counts live bytes per thread and their peak, so that the bound holds for the decoding
 /// thread alone while other tests run in parallel.
-struct Counting;
-
-thread_local! {
-    static LIVE: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note_alloc(size: usize) {
-    // try_with: the thread-locals may be gone while a thread is torn down.
-    let _ = LIVE.try_with(|live| {
-        let now = live.get() + size;
-        live.set(now);
-        let _ = PEAK.try_with(|peak| peak.set(peak.get().max(now)));
-    });
-}
-
-fn note_free(size: usize) {
-    let _ = LIVE.try_with(|live| live.set(live.get().saturating_sub(size)));
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged; the counters only observe.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_alloc(layout.size());
-        // SAFETY: the caller's contract is passed on.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note_free(layout.size());
-        // SAFETY: the caller's contract is passed on.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_free(layout.size());
-        note_alloc(new_size);
-        // SAFETY: the caller's contract is passed on.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
-
-/// Peak live bytes `f` allocated on this thread beyond what was live when it started.
-fn peak_allocation<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let base = LIVE.with(Cell::get);
-    PEAK.with(|p| p.set(base));
-    let r = f();
-    (r, PEAK.with(Cell::get) - base)
-}
+static ALLOCATOR: heliwind_testkit::Counting = heliwind_testkit::Counting;
 
 /// A decoder may hold this many bytes per input byte: a decoded message (its topic and the
 /// largest payload, about 450 bytes) per JSON message of at least ~60 bytes, with zstd's
