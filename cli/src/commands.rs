@@ -323,7 +323,7 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     };
     let inputs = given(&[("log", Some(&a.log))]);
     refuse_output_over_inputs(&a.out, &inputs)?;
-    refuse_folder_over_inputs(&a.out, &heliwind_report::files::ALL, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::files::REPORT, &inputs)?;
     prepare_output_folder(&a.out)?;
     let summary = heliwind_report::run_report(&a.log, &a.out, reference).map_err(report_error)?;
     if a.json {
@@ -333,7 +333,10 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     for line in summary.headline() {
         println!("{line}");
     }
-    println!("report: {}", a.out.join("report.md").display());
+    println!(
+        "report: {}",
+        a.out.join(heliwind_report::files::REPORT_MD).display()
+    );
     Ok(())
 }
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
@@ -358,7 +361,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     let inputs = given(&[("capture", Some(&a.capture))]);
     refuse_output_over_inputs(&a.out, &inputs)?;
-    refuse_folder_over_inputs(&a.out, &heliwind_report::vibe::FILES, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::files::VIBE, &inputs)?;
     prepare_output_folder(&a.out)?;
     let check = |toml: &str, origin: &str| {
         heliwind_notch_filter::NotchConfig::from_toml_str(toml, origin)

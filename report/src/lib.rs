@@ -41,6 +41,7 @@
 pub mod accuracy;
 pub mod analysis;
 pub mod error;
+pub mod files;
 pub use heliwind_shared::frames;
 pub mod frequency;
 pub mod health;
@@ -60,30 +61,6 @@ pub use error::{AnalysisError, ReportError};
 pub use heliwind_shared::capture::Capture;
 pub use summary::{ReferenceKind, Summary};
 pub use vibe::{VibeSummary, run_vibe, survey};
-
-/// File names the report writes.
-pub mod files {
-    /// Every number.
-    pub const SUMMARY_JSON: &str = "summary.json";
-    /// The report in words.
-    pub const REPORT_MD: &str = "report.md";
-    /// The spectra behind the frequency plots.
-    pub const SPECTRA_JSON: &str = "spectra.json";
-    /// Every file the report may write into its folder (the command refuses a folder where one
-    /// of them is its input).
-    pub const ALL: [&str; 10] = [
-        SUMMARY_JSON,
-        REPORT_MD,
-        SPECTRA_JSON,
-        crate::plot::WIND_TIME_PNG,
-        crate::plot::SPECTRA_NED_PNG,
-        crate::plot::SPECTRA_BODY_PNG,
-        crate::plot::SUSTAINED_PNG,
-        crate::plot::TURBULENCE_PNG,
-        crate::plot::FILTER_PNG,
-        crate::plot::DIAL_PNG,
-    ];
-}
 
 /// What [`run_report`] produced.
 #[derive(Debug, Clone)]

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use crate::plot;
+use crate::files;
 use crate::spectral::BandLimit;
 use crate::summary::{
     ErrorStats, PAPER_BANDWIDTH_RADPS, PAPER_MAX_KT_DEG, PAPER_RMS_KT_DEG, Summary, SustainedWind,
@@ -143,13 +143,13 @@ pub fn render(s: &Summary) -> String {
     image(
         &mut out,
         s,
-        plot::SUSTAINED_PNG,
+        files::SUSTAINED_PNG,
         "sustained wind speed and direction",
     );
     image(
         &mut out,
         s,
-        plot::DIAL_PNG,
+        files::DIAL_PNG,
         "final sustained wind, ground-station dial",
     );
 
@@ -157,7 +157,7 @@ pub fn render(s: &Summary) -> String {
     image(
         &mut out,
         s,
-        plot::WIND_TIME_PNG,
+        files::WIND_TIME_PNG,
         "wind components against time",
     );
     if let Some(i) = &s.instantaneous {
@@ -237,8 +237,8 @@ pub fn render(s: &Summary) -> String {
     if let Some(n) = &sp.note {
         let _ = writeln!(out, "{n}.\n");
     }
-    image(&mut out, s, plot::SPECTRA_NED_PNG, "spectra in NED axes");
-    image(&mut out, s, plot::SPECTRA_BODY_PNG, "spectra in body axes");
+    image(&mut out, s, files::SPECTRA_NED_PNG, "spectra in NED axes");
+    image(&mut out, s, files::SPECTRA_BODY_PNG, "spectra in body axes");
 
     out.push_str("## Turbulence (the paper's Fig. 16)\n\n");
     let t = &s.turbulence;
@@ -283,7 +283,7 @@ pub fn render(s: &Summary) -> String {
     image(
         &mut out,
         s,
-        plot::TURBULENCE_PNG,
+        files::TURBULENCE_PNG,
         "moving sigma of the turbulence",
     );
 
@@ -309,7 +309,7 @@ pub fn render(s: &Summary) -> String {
         h.reinitialisations,
         opt(h.first_converged_s, 1)
     );
-    image(&mut out, s, plot::FILTER_PNG, "NIS and status bits");
+    image(&mut out, s, files::FILTER_PNG, "NIS and status bits");
     if let Some(c) = &s.wind_report_check {
         let _ = writeln!(
             out,

@@ -41,6 +41,7 @@ use heliwind_shared::topics;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AnalysisError, ReportError};
+use crate::files::{NOTCH_TOML, VIBE_JSON, VIBE_PNG};
 use crate::series::median_interval;
 use crate::spectral::{self, Welch};
 
@@ -71,12 +72,6 @@ pub const MIN_NOTCH_HZ: f64 = 5.0;
 pub const MAX_NOTCHES: usize = 6;
 /// Quality factor of a recommended notch.
 pub const NOTCH_Q: f64 = 4.0;
-/// The notch configuration's file name.
-pub const NOTCH_TOML: &str = "notch.toml";
-/// The survey's JSON summary.
-pub const VIBE_JSON: &str = "vibe.json";
-/// Every file the survey may write into its folder.
-pub const FILES: [&str; 3] = [crate::plot::VIBE_PNG, NOTCH_TOML, VIBE_JSON];
 
 /// A line as seen on one axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -711,6 +706,10 @@ pub fn survey_capture(
     )
 }
 
+/// Loads a notch-filter configuration (its TOML text and the file name for messages) as the
+/// notch filter would, or says why it does not.
+pub type NotchCheck<'a> = &'a dyn Fn(&str, &str) -> Result<(), String>;
+
 /// Reads `capture`, surveys its raw IMU and writes `vibe_spectra.png`, `vibe.json` and — when a
 /// notch is recommended — `notch.toml` into `out_dir` (created if needed).
 ///
@@ -718,10 +717,6 @@ pub fn survey_capture(
 /// [`ReportError::Capture`] for an unreadable capture, [`ReportError::Analysis`] without
 /// usable IMU samples, [`ReportError::Write`] / [`ReportError::Plot`] for outputs; every error
 /// names its file.
-/// Loads a notch-filter configuration (its TOML text and the file name for messages) as the
-/// notch filter would, or says why it does not.
-pub type NotchCheck<'a> = &'a dyn Fn(&str, &str) -> Result<(), String>;
-
 pub fn run_vibe(
     capture: &Path,
     out_dir: &Path,
@@ -739,9 +734,9 @@ pub fn run_vibe(
         })?;
     summary.file = Some(capture.display().to_string());
     crate::create_dir(out_dir)?;
-    let png = out_dir.join(crate::plot::VIBE_PNG);
+    let png = out_dir.join(VIBE_PNG);
     crate::plot::draw_vibe(&summary, &curves, &png)?;
-    summary.files.push(crate::plot::VIBE_PNG.to_owned());
+    summary.files.push(VIBE_PNG.to_owned());
     if let Some(toml) = &summary.notch_toml {
         let path = out_dir.join(NOTCH_TOML);
         check_notch(toml, &path.display().to_string()).map_err(|reason| {

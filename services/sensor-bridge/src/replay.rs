@@ -58,9 +58,9 @@ pub struct ReplayOptions {
 
 /// A restarted bridge decodes the capture from this long before the flight's current time, ns
 /// (per-topic history for the validator, a gyro sample for the first INS's lever arm).
-const RESUME_MARGIN_NS: u64 = 1_000_000_000;
+pub const RESUME_MARGIN_NS: u64 = 1_000_000_000;
 /// ... and first up to this far ahead of it, ns; the rest is decoded while that plays.
-const RESUME_AHEAD_NS: u64 = 2_000_000_000;
+pub const RESUME_AHEAD_NS: u64 = 2_000_000_000;
 
 /// The rest of a capture, decoded in the background after a restart.
 type Rest = mpsc::Receiver<Result<Stream, CaptureError>>;
