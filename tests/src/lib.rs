@@ -10,8 +10,9 @@ use std::time::{Duration, Instant};
 
 use heliwind_shared::capture::{AnyMessage, CaptureWriter, read_capture};
 
-/// A namespace no other test (or test run) uses.
-pub fn unique_namespace(tag: &str) -> String {
+/// A namespace no other test (or test run) uses. Its files are removed when it is dropped:
+/// declare it before the processes that use it, so that they are gone by then.
+pub fn unique_namespace(tag: &str) -> TestNamespace {
     static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     let tag: String = tag
@@ -19,7 +20,43 @@ pub fn unique_namespace(tag: &str) -> String {
         .filter(|c| c.is_ascii_alphanumeric())
         .take(8)
         .collect();
-    format!("t{}{}x{}", std::process::id(), tag, n)
+    TestNamespace(format!("t{}{}x{}", std::process::id(), tag, n))
+}
+
+/// A test's own namespace (see [`unique_namespace`]); reads as its name.
+#[derive(Debug)]
+pub struct TestNamespace(String);
+
+impl std::ops::Deref for TestNamespace {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for TestNamespace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl Drop for TestNamespace {
+    fn drop(&mut self) {
+        remove_namespace(&self.0);
+    }
+}
+
+/// Removes every file of `namespace` (iceoryx2's and the role locks), after the processes that
+/// used it are gone; says so on stderr when something still holds it.
+pub fn remove_namespace(namespace: &str) {
+    match heliwind_shared::namespace::remove_namespace_files(namespace, None) {
+        Ok(c) if c.in_use.is_some() => eprintln!(
+            "namespace {namespace} still in use, its files are kept: {}",
+            c.in_use.unwrap_or_default()
+        ),
+        Ok(_) => {}
+        Err(e) => eprintln!("removing namespace {namespace}: {e}"),
+    }
 }
 
 /// A child process that is killed (SIGKILL, by its pid) and reaped when dropped.

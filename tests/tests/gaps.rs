@@ -252,4 +252,8 @@ fn a_replay_that_loses_data_says_so_and_fails() {
         .collect_until(Duration::from_secs(1), |_| false)
         .join("\n");
     assert_eq!(status, Ok(Some(1)), "the replay must fail:\n{output}");
+    // This test's node kept the replay's namespace in use: its files are the test's to remove.
+    let namespace = format!("hwr{}", replay.pid());
+    drop((estimates, watcher));
+    heliwind_tests::remove_namespace(&namespace);
 }

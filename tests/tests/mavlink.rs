@@ -151,7 +151,7 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
         &[
             "run".to_string(),
             "--namespace".into(),
-            ns.clone(),
+            ns.to_string(),
             "--mavlink".into(),
             format!("udpin:127.0.0.1:{autopilot_port}"),
             "--downlink".into(),
@@ -189,8 +189,8 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
         gcs.signal(libc::SIGTERM);
         assert_eq!(gcs.wait_timeout(Duration::from_secs(10)).unwrap(), Some(0));
     }
-    // `run` keeps its namespace's files for a restart; the test's are its own to remove.
-    heliwind_shared::namespace::remove_namespace_files(&ns, None).unwrap();
+    // `run` keeps its namespace's files for a restart: the test's namespace removes them when
+    // it is dropped.
     let received = std::fs::read_to_string(&received_path)
         .unwrap_or_default()
         .lines()

@@ -23,7 +23,7 @@ fn every_service_publishes_health_at_1_hz_and_stops_cleanly_on_sigterm() {
             .unwrap();
         let mut args = vec![
             "--namespace".to_string(),
-            ns.clone(),
+            ns.to_string(),
             "--log".into(),
             "warn".into(),
         ];
