@@ -321,35 +321,86 @@ pub fn bin_dir() -> PathBuf {
     dir
 }
 
-/// A workspace binary by name (`heliwind`, `heliwind-estimator`, …), built first if needed.
+/// A workspace binary by name (`heliwind`, `heliwind-estimator`, …), built and up to date.
 ///
 /// The pipeline tests run the real service binaries, which are other packages' targets: cargo
-/// does not build them for this package's tests, so the first call builds them, in the same
-/// profile as the tests and with `--tests` in the selection. That is what `scripts/test.sh`
-/// builds before the tests: cargo resolves features per invocation, and a plain `--bins` build
-/// (no dev-dependencies) would compile most dependencies a second time with other features. So
-/// under the test command this is a no-op, and a test never runs a stale service.
+/// does not build them for this package's tests. The test command (`scripts/test.sh`) builds
+/// them first; a test never builds anything itself. So that a test never runs a stale service
+/// either (`cargo nextest run` straight after an edit), this panics, naming the command, when
+/// the binary is missing or older than a file it is built from ([`newest_build_input`]).
 pub fn bin(name: &str) -> PathBuf {
-    static BUILT: std::sync::OnceLock<()> = std::sync::OnceLock::new();
-    BUILT.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.current_dir(project_root()).args([
-            "build",
-            "--workspace",
-            "--bins",
-            "--tests",
-            "--quiet",
-        ]);
-        if bin_dir().ends_with("release") {
-            cmd.arg("--release");
+    let path = bin_dir().join(name);
+    let build =
+        "build them first: scripts/test.sh does, or `cargo build --workspace --bins --tests`";
+    let built = std::fs::metadata(&path)
+        .and_then(|m| m.modified())
+        .unwrap_or_else(|e| panic!("{}: {e}; {build}", path.display()));
+    if let Some((newest, source)) = newest_build_input(&project_root(), name) {
+        assert!(
+            built >= newest,
+            "{} is older than {}: {build}",
+            path.display(),
+            source.display()
+        );
+    }
+    path
+}
+
+/// The most recently modified file the binary `name` is built from, and its time: the `src/`
+/// of its crate and of the heliwind crates it depends on, and the files they compile in. Only
+/// files whose change makes cargo rebuild the binary count (a manifest edit that touches no
+/// binary would otherwise leave it "stale" for good).
+pub fn newest_build_input(root: &Path, name: &str) -> Option<(std::time::SystemTime, PathBuf)> {
+    fn walk(path: &Path, newest: &mut Option<(std::time::SystemTime, PathBuf)>) {
+        if path.is_dir() {
+            for e in std::fs::read_dir(path).into_iter().flatten().flatten() {
+                walk(&e.path(), newest);
+            }
+        } else if let Ok(t) = std::fs::metadata(path).and_then(|m| m.modified())
+            && newest.as_ref().is_none_or(|(n, _)| t > *n)
+        {
+            *newest = Some((t, path.to_path_buf()));
         }
-        let status = cmd
-            .status()
-            .expect("cannot run cargo to build the service binaries");
-        assert!(status.success(), "building the service binaries failed");
-    });
-    bin_dir().join(name)
+    }
+    let service = |s: &str| format!("services/{s}/src");
+    let own: Vec<String> = match name {
+        "heliwind" => [
+            "sim/src",
+            "report/src",
+            "assets/fonts",
+            "cli/src",
+            "cli/build.rs",
+            "services/estimator/estimator.toml",
+            "services/notch-filter/notch.toml",
+        ]
+        .iter()
+        .map(|s| (*s).to_owned())
+        .chain(["estimator", "notch-filter", "wind-stats"].map(service))
+        .collect(),
+        "heliwind-estimator" => vec![
+            service("estimator"),
+            "services/estimator/estimator.toml".into(),
+        ],
+        "heliwind-notch-filter" => vec![
+            service("notch-filter"),
+            "services/notch-filter/notch.toml".into(),
+        ],
+        "ipc_probe" => vec!["tests/src".into()],
+        other => other
+            .strip_prefix("heliwind-")
+            .map(service)
+            .into_iter()
+            .collect(),
+    };
+    // Every binary builds on shared, and shared compiles in the default vehicle.
+    let mut newest = None;
+    for input in ["shared/src", "vehicles/r50-hover.toml"]
+        .into_iter()
+        .chain(own.iter().map(String::as_str))
+    {
+        walk(&root.join(input), &mut newest);
+    }
+    newest
 }
 
 /// The Python interpreter of the project's own test environment, made on first use.

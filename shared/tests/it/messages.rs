@@ -1,7 +1,7 @@
 //! Every message type: struct → JSON → struct is the identity, the generated schema types and
 //! describes every field, and a message lacking a field is rejected naming the topic and the
 //! field. That each message validates against its schema is checked by the independent Python
-//! validator (`tests/tests/schemas.rs`, and every logged message in `tests/tests/pipeline.rs`).
+//! validator (`tests/tests/it/schemas.rs`, and every logged message in `tests/tests/it/pipeline.rs`).
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

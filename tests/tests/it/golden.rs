@@ -4,9 +4,6 @@
 //! change shows in review (`UPDATE_GOLDEN=1` rewrites it, to be committed with the change that
 //! moved it). The five real processes reproduce the in-process outputs exactly.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Duration;

@@ -3,9 +3,6 @@
 //! writable by others, a replay leaves nothing behind, `heliwind clean` removes what a killed
 //! pipeline left, and a service that refuses its input at start-up (exit 2) is not restarted.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

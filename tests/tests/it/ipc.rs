@@ -2,9 +2,6 @@
 //! events, in an isolated namespace; and a SIGKILLed publisher is replaced without restarting
 //! the subscriber.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;

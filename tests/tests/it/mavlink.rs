@@ -11,9 +11,6 @@
 //!   samples are put back in time order; with the ground station's port closed, the pipeline's
 //!   estimates are still those of the replay.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::collections::BTreeMap;
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};

@@ -2,9 +2,6 @@
 //! lines for people are not printed), and it holds what the files hold; the log carries its
 //! provenance as MCAP metadata, and the report shows it.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::time::Duration;
 
 use heliwind_tests::{bin, project_root, replay_max_args, run_bounded};

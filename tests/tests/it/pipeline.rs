@@ -1,9 +1,6 @@
 //! The whole pipeline as five real processes: replays of a committed capture, determinism, bad
 //! captures, the independent reader of the logs, and services killed under `heliwind run`.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::process::Command;

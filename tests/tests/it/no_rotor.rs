@@ -4,9 +4,6 @@
 //! the notch filter finds the lines and cuts them ≥ 30 dB, the estimates say "searching" until
 //! then. With the R-50's `[rotor]` (850 rpm, wrong for this rotor) the cross-check flags it.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::f64::consts::TAU;
 use std::path::Path;
 use std::time::Duration;

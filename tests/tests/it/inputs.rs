@@ -3,9 +3,6 @@
 //! pipeline configurations and files that are not MCAP. Every rejection is exit status 2 with a
 //! message naming what is wrong, and happens before any service starts.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

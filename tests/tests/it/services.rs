@@ -1,9 +1,6 @@
 //! Each of the six service binaries alone: it starts, opens its ports, publishes
 //! `/health/<service>` at 1 Hz and exits 0 within a second of SIGTERM.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::time::{Duration, Instant};
 
 use heliwind_shared::ipc::Context;

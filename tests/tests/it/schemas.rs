@@ -2,9 +2,6 @@
 //! NaN and ±∞, which travel as `null`), validates against its generated JSON Schema in the
 //! independent Python `jsonschema` validator (draft 2020-12), through a real MCAP file.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::process::Command;
 
 use heliwind_shared::capture::CaptureWriter;

@@ -4,9 +4,6 @@
 //! IMU sample is filtered and is one filter step, no service drops anything, the bridge gives up
 //! on nobody, and the command exits 0 — a replay that lost data exits non-zero.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

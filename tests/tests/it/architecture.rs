@@ -1,9 +1,6 @@
 //! The architecture holds (docs/architecture.md): which crate may depend on which, and one
 //! owner for every topic name — the topic table in `shared/src/topics.rs`.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 use std::path::{Path, PathBuf};
 
 use heliwind_shared::topics;
