@@ -363,12 +363,11 @@ pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     refuse_output_over_inputs(&a.out, &inputs)?;
     refuse_folder_over_inputs(&a.out, &heliwind_report::files::VIBE, &inputs)?;
     prepare_output_folder(&a.out)?;
-    let check = |toml: &str, origin: &str| {
-        heliwind_notch_filter::NotchConfig::from_toml_str(toml, origin)
-            .map(drop)
+    let write = |rate_hz: f64, notches: &[(f64, f64)]| {
+        heliwind_notch_filter::NotchConfig::recommended_toml(rate_hz, notches)
             .map_err(|e| e.to_string())
     };
-    let summary = heliwind_report::run_vibe(&a.capture, &a.out, &check).map_err(report_error)?;
+    let summary = heliwind_report::run_vibe(&a.capture, &a.out, &write).map_err(report_error)?;
     if a.json {
         println!("{}", serde_json::to_string(&summary)?);
         return Ok(());

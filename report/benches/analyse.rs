@@ -32,9 +32,17 @@ fn one_minute_survey(c: &mut Criterion) {
     let imu = common::vibrating_imu(60.0, 2, 850.0 / 60.0, true);
     let mut group = c.benchmark_group("vibe");
     group.sample_size(10);
-    group.bench_function("survey_1_min_imu", |b| b.iter(|| survey(black_box(&imu))));
+    group.bench_function("survey_1_min_imu", |b| {
+        b.iter(|| survey(black_box(&imu), &write_notch))
+    });
     group.finish();
 }
 
 criterion_group!(benches, six_minute_report, one_minute_survey);
 criterion_main!(benches);
+
+/// The notch filter's own writer, as `heliwind vibe` passes it.
+fn write_notch(rate_hz: f64, notches: &[(f64, f64)]) -> Result<String, String> {
+    heliwind_notch_filter::NotchConfig::recommended_toml(rate_hz, notches)
+        .map_err(|e| e.to_string())
+}

@@ -34,6 +34,9 @@ pub enum AnalysisError {
         /// What is wrong.
         reason: String,
     },
+    /// The notch filter refused the recommended configuration (a bug; never expected).
+    #[error("the recommended notch configuration does not load: {0}")]
+    Notch(String),
 }
 
 /// Why a report or survey could not be made.
@@ -76,13 +79,5 @@ pub enum ReportError {
         /// Why.
         #[source]
         source: serde_json::Error,
-    },
-    /// The notch configuration the survey wrote does not load (a bug; never expected).
-    #[error("{file}: the recommended notch configuration does not load: {reason}")]
-    NotchConfig {
-        /// The TOML file.
-        file: String,
-        /// What the notch-filter loader said.
-        reason: String,
     },
 }

@@ -23,10 +23,10 @@
 //!    frequency, at most six, the most prominent first. Width: Q = 4 like the shipped
 //!    configuration (the band below a third of the notch moves by at most 0.05 dB), widened for
 //!    a line broader than its window (a wandering rotor speed).
-//! 6. The configuration is written in the notch-filter's TOML format, fixed notches
-//!    (`source = "config"`), designed for the measured IMU rate, and checked to load by the
-//!    caller's [`NotchCheck`] (the notch filter's own loader, given by `heliwind vibe`) before it
-//!    is written: report depends on no service.
+//! 6. The configuration is written by the caller's [`NotchWriter`] — the notch filter's own
+//!    writer, given by `heliwind vibe`, which checks that it loads — fixed notches
+//!    (`source = "config"`) designed for the measured IMU rate, under a comment that says where
+//!    each line came from: report depends on no service.
 //!
 //! When the capture also holds `/filtered/imu` (a log), its spectra are drawn too and the drop
 //! of each line through the deployed filter is reported.
@@ -487,7 +487,11 @@ fn nominal_rate(rate_hz: f64) -> f64 {
     }
 }
 
-fn notch_toml(summary: &VibeSummary, source_name: &str) -> String {
+fn notch_toml(
+    summary: &VibeSummary,
+    source_name: &str,
+    write: NotchWriter<'_>,
+) -> Result<String, AnalysisError> {
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -523,16 +527,13 @@ fn notch_toml(summary: &VibeSummary, source_name: &str) -> String {
         );
     }
     t.push('\n');
-    let _ = writeln!(t, "nominal_rate_hz = {:?}", nominal_rate(summary.rate_hz));
-    t.push_str("rate_tolerance = 0.05\nrate_window = 16\nsource = \"config\"\n");
-    for n in &summary.notches {
-        let _ = writeln!(
-            t,
-            "\n[[notch]]\ncentre_hz = {:.3}\nq = {:?}",
-            n.centre_hz, n.q
-        );
-    }
-    t
+    let notches: Vec<(f64, f64)> = summary
+        .notches
+        .iter()
+        .map(|n| ((n.centre_hz * 1000.0).round() / 1000.0, n.q))
+        .collect();
+    t.push_str(&write(nominal_rate(summary.rate_hz), &notches).map_err(AnalysisError::Notch)?);
+    Ok(t)
 }
 
 /// Surveys raw IMU samples; see the module doc.
@@ -540,8 +541,8 @@ fn notch_toml(summary: &VibeSummary, source_name: &str) -> String {
 /// # Errors
 /// [`AnalysisError::NoImu`] without samples, [`AnalysisError::BadImu`] when they are too few or
 /// too broken for one spectrum segment.
-pub fn survey(imu: &[Imu]) -> Result<VibeSummary, AnalysisError> {
-    survey_with_curves(imu, None, "the capture").map(|(s, _)| s)
+pub fn survey(imu: &[Imu], write: NotchWriter<'_>) -> Result<VibeSummary, AnalysisError> {
+    survey_with_curves(imu, None, "the capture", write).map(|(s, _)| s)
 }
 
 /// [`survey`], with `/filtered/imu` compared when given and the spectra kept for the plot;
@@ -553,6 +554,7 @@ pub fn survey_with_curves(
     imu: &[Imu],
     filtered: Option<&[Imu]>,
     source_name: &str,
+    write: NotchWriter<'_>,
 ) -> Result<(VibeSummary, VibeCurves), AnalysisError> {
     let ch = channels(imu, TOPIC)?;
     let target = (ch.rate_hz / TARGET_RESOLUTION_HZ).ceil() as usize;
@@ -684,7 +686,7 @@ pub fn survey_with_curves(
         files: Vec::new(),
     };
     if !summary.notches.is_empty() {
-        summary.notch_toml = Some(notch_toml(&summary, source_name));
+        summary.notch_toml = Some(notch_toml(&summary, source_name, write)?);
     }
     Ok((summary, curves))
 }
@@ -696,6 +698,7 @@ pub fn survey_with_curves(
 pub fn survey_capture(
     capture: &Capture,
     source_name: &str,
+    write: NotchWriter<'_>,
 ) -> Result<(VibeSummary, VibeCurves), AnalysisError> {
     let raw: Vec<Imu> = capture.messages(TOPIC);
     let filtered: Vec<Imu> = capture.messages(FILTERED_TOPIC);
@@ -703,12 +706,15 @@ pub fn survey_capture(
         &raw,
         (!filtered.is_empty()).then_some(filtered.as_slice()),
         source_name,
+        write,
     )
 }
 
-/// Loads a notch-filter configuration (its TOML text and the file name for messages) as the
-/// notch filter would, or says why it does not.
-pub type NotchCheck<'a> = &'a dyn Fn(&str, &str) -> Result<(), String>;
+/// Writes the notch filter's configuration of fixed notches `(centre Hz, Q)` designed for a
+/// rate (Hz), checked to load, or says why it cannot: the notch filter's own writer
+/// (`NotchConfig::recommended_toml`), which `heliwind vibe` passes in — report depends on no
+/// service.
+pub type NotchWriter<'a> = &'a dyn Fn(f64, &[(f64, f64)]) -> Result<String, String>;
 
 /// Reads `capture`, surveys its raw IMU and writes `vibe_spectra.png`, `vibe.json` and — when a
 /// notch is recommended — `notch.toml` into `out_dir` (created if needed).
@@ -720,7 +726,7 @@ pub type NotchCheck<'a> = &'a dyn Fn(&str, &str) -> Result<(), String>;
 pub fn run_vibe(
     capture: &Path,
     out_dir: &Path,
-    check_notch: NotchCheck<'_>,
+    write_notch: NotchWriter<'_>,
 ) -> Result<VibeSummary, ReportError> {
     let cap = heliwind_shared::capture::read_capture(capture)?;
     let name = capture.file_name().map_or_else(
@@ -728,7 +734,7 @@ pub fn run_vibe(
         |n| n.to_string_lossy().into_owned(),
     );
     let (mut summary, curves) =
-        survey_capture(&cap, &name).map_err(|source| ReportError::Analysis {
+        survey_capture(&cap, &name, write_notch).map_err(|source| ReportError::Analysis {
             file: capture.display().to_string(),
             source,
         })?;
@@ -738,14 +744,7 @@ pub fn run_vibe(
     crate::plot::draw_vibe(&summary, &curves, &png)?;
     summary.files.push(VIBE_PNG.to_owned());
     if let Some(toml) = &summary.notch_toml {
-        let path = out_dir.join(NOTCH_TOML);
-        check_notch(toml, &path.display().to_string()).map_err(|reason| {
-            ReportError::NotchConfig {
-                file: path.display().to_string(),
-                reason,
-            }
-        })?;
-        crate::write_file(&path, toml.as_bytes())?;
+        crate::write_file(&out_dir.join(NOTCH_TOML), toml.as_bytes())?;
         summary.files.push(NOTCH_TOML.to_owned());
     }
     summary.files.push(VIBE_JSON.to_owned());

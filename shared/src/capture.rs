@@ -125,6 +125,21 @@ macro_rules! any_message {
                 match self { $(AnyMessage::$variant(m) => m.seq()),* }
             }
 
+            /// Sets the message's `seq`.
+            pub fn set_seq(&mut self, seq: u64) {
+                match self { $(AnyMessage::$variant(m) => m.set_seq(seq)),* }
+            }
+
+            /// The message's `ingest_ns` (host time its raw sample entered the pipeline).
+            pub fn ingest_ns(&self) -> u64 {
+                match self { $(AnyMessage::$variant(m) => m.ingest_ns()),* }
+            }
+
+            /// Sets the message's `ingest_ns` (sensor-bridge, on a raw sample it publishes).
+            pub fn set_ingest_ns(&mut self, ingest_ns: u64) {
+                match self { $(AnyMessage::$variant(m) => m.set_ingest_ns(ingest_ns)),* }
+            }
+
             /// The message's schema name.
             pub fn schema(&self) -> &'static str {
                 match self { $(AnyMessage::$variant(_) => <$variant as Message>::SCHEMA_NAME),* }

@@ -245,3 +245,9 @@ pub fn spectral_splice(low: &[[f64; 3]], high: &[[f64; 3]], cut_radps: f64) -> V
     }
     out
 }
+
+/// The notch filter's own writer of the recommended configuration, as `heliwind vibe` passes it.
+pub fn write_notch(rate_hz: f64, notches: &[(f64, f64)]) -> Result<String, String> {
+    heliwind_notch_filter::NotchConfig::recommended_toml(rate_hz, notches)
+        .map_err(|e| e.to_string())
+}

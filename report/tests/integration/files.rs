@@ -3,11 +3,6 @@ use std::path::Path;
 use heliwind_report::{ReferenceChoice, ReportError, run_report, run_vibe};
 
 /// The notch filter's own loader, as `heliwind vibe` passes it.
-fn notch_loads(toml: &str, origin: &str) -> Result<(), String> {
-    heliwind_notch_filter::NotchConfig::from_toml_str(toml, origin)
-        .map(drop)
-        .map_err(|e| e.to_string())
-}
 use heliwind_shared::capture::CaptureWriter;
 
 use crate::common::*;
@@ -116,7 +111,7 @@ fn errors_name_the_file() {
         "{e}"
     );
     // Too short for the survey.
-    let e = run_vibe(&raw, dir.path(), &notch_loads).unwrap_err();
+    let e = run_vibe(&raw, dir.path(), &write_notch).unwrap_err();
     assert!(e.to_string().contains("raw.mcap"), "{e}");
 }
 
@@ -130,7 +125,7 @@ fn run_vibe_writes_the_spectra_plot_and_a_notch_config_that_loads() {
     }
     w.finish().unwrap();
     let out = dir.path().join("vibe");
-    let s = run_vibe(&path, &out, &notch_loads).unwrap();
+    let s = run_vibe(&path, &out, &write_notch).unwrap();
     assert_eq!(png_size(&out.join("vibe_spectra.png")), (1000, 750));
     let config = heliwind_notch_filter::NotchConfig::load(&out.join("notch.toml")).unwrap();
     assert_eq!(config.notches().len(), 2);
@@ -152,7 +147,7 @@ fn run_vibe_on_a_quiet_capture_writes_no_notch_config() {
     }
     w.finish().unwrap();
     let out = dir.path().join("vibe");
-    let s = run_vibe(&path, &out, &notch_loads).unwrap();
+    let s = run_vibe(&path, &out, &write_notch).unwrap();
     assert!(s.notches.is_empty());
     assert!(s.notch_toml.is_none());
     assert!(!out.join("notch.toml").exists());

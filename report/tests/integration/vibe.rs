@@ -33,7 +33,7 @@ fn channel(imu: &[Imu], a: usize) -> Vec<f64> {
 #[test]
 fn the_survey_finds_the_rotor_lines_within_a_fifth_of_a_hertz() {
     let imu = vibrating_imu(60.0, 71, F1, true);
-    let s = survey(&imu).unwrap();
+    let s = survey(&imu, &write_notch).unwrap();
     let recommended: Vec<f64> = s.notches.iter().map(|n| n.centre_hz).collect();
     assert_eq!(recommended.len(), 2, "{:#?}", s.peaks);
     assert!((recommended[0] - F1).abs() < 0.2, "{recommended:?}");
@@ -58,7 +58,7 @@ fn the_survey_finds_the_rotor_lines_within_a_fifth_of_a_hertz() {
 #[test]
 fn the_recommended_config_loads_and_removes_the_lines_by_at_least_30_db() {
     let imu = vibrating_imu(60.0, 72, F1, true);
-    let s = survey(&imu).unwrap();
+    let s = survey(&imu, &write_notch).unwrap();
     let toml = s.notch_toml.as_deref().unwrap();
     let config = NotchConfig::from_toml_str(toml, "recommended notch.toml").unwrap();
     let mut filter = NotchFilter::new(&config, None).unwrap();
@@ -99,7 +99,7 @@ fn the_recommended_config_loads_and_removes_the_lines_by_at_least_30_db() {
         assert!(slow.abs() < 0.1, "axis {a}: {slow} dB at 0.3 Hz");
     }
     // And the survey, shown the filtered signal as `/filtered/imu`, measures the drop too.
-    let (s2, curves) = survey_with_curves(&imu, Some(&filtered), "test").unwrap();
+    let (s2, curves) = survey_with_curves(&imu, Some(&filtered), "test", &write_notch).unwrap();
     assert!(s2.filtered_compared);
     assert!(curves.axes.iter().all(|a| a.filtered_db.is_some()));
     for p in s2.peaks.iter().filter(|p| p.recommended) {
@@ -115,7 +115,7 @@ fn a_pause_and_bad_samples_do_not_hide_the_lines() {
     for m in imu.iter_mut().step_by(997).take(5) {
         m.accel_mps2[2] = f64::NAN;
     }
-    let s = survey(&imu).unwrap();
+    let s = survey(&imu, &write_notch).unwrap();
     assert_eq!(s.breaks, 1);
     assert_eq!(s.non_finite_skipped, 5);
     assert_eq!(s.notches.len(), 2, "{:#?}", s.peaks);
@@ -125,17 +125,17 @@ fn a_pause_and_bad_samples_do_not_hide_the_lines() {
 #[test]
 fn a_quiet_imu_needs_no_notch() {
     let imu = vibrating_imu(60.0, 74, F1, false);
-    let s = survey(&imu).unwrap();
+    let s = survey(&imu, &write_notch).unwrap();
     assert!(s.notches.is_empty(), "{:#?}", s.peaks);
     assert!(s.notch_toml.is_none());
 }
 
 #[test]
 fn an_empty_or_tiny_imu_record_is_an_error_naming_the_topic() {
-    let e = survey(&[]).unwrap_err();
+    let e = survey(&[], &write_notch).unwrap_err();
     assert!(e.to_string().contains("/sensors/imu"));
     let imu = vibrating_imu(0.5, 75, F1, true);
-    let e = survey(&imu).unwrap_err();
+    let e = survey(&imu, &write_notch).unwrap_err();
     assert!(e.to_string().contains("/sensors/imu"), "{e}");
 }
 
@@ -153,7 +153,7 @@ fn samples_outside_the_physical_ranges_are_skipped_and_the_lines_still_found() {
             spoiled += 1;
         }
     }
-    let s = survey(&imu).unwrap();
+    let s = survey(&imu, &write_notch).unwrap();
     assert_eq!(s.out_of_range_skipped, spoiled);
     assert!(
         s.notes
@@ -172,7 +172,7 @@ fn samples_outside_the_physical_ranges_are_skipped_and_the_lines_still_found() {
     for m in &mut imu {
         m.gyro_radps[0] = 50.0;
     }
-    let e = survey(&imu).unwrap_err();
+    let e = survey(&imu, &write_notch).unwrap_err();
     assert!(e.to_string().contains("/sensors/imu"), "{e}");
     assert!(e.to_string().contains("gyro ±10 rad/s"), "{e}");
 }

@@ -402,6 +402,29 @@ impl NotchConfig {
         from_toml_str(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_ORIGIN)
     }
 
+    /// The configuration of fixed notches `(centre Hz, Q)` designed for `nominal_rate_hz`, as
+    /// TOML text (`source = "config"`, the default rate tolerance and window), checked to load:
+    /// what `heliwind vibe` recommends. The text is the notch filter's own format, written here
+    /// so that the file and its loader cannot drift apart.
+    ///
+    /// # Errors
+    /// As [`NotchConfig::from_toml_str`]: a centre at or above Nyquist, a Q that is not positive.
+    pub fn recommended_toml(
+        nominal_rate_hz: f64,
+        notches: &[(f64, f64)],
+    ) -> Result<String, ConfigError> {
+        use std::fmt::Write as _;
+        let mut t = format!(
+            "nominal_rate_hz = {nominal_rate_hz:?}\nrate_tolerance = {DEFAULT_RATE_TOLERANCE:?}\n\
+             rate_window = {DEFAULT_RATE_WINDOW}\nsource = \"config\"\n"
+        );
+        for (centre_hz, q) in notches {
+            let _ = write!(t, "\n[[notch]]\ncentre_hz = {centre_hz:?}\nq = {q:?}\n");
+        }
+        from_toml_str(&t, "the recommended notch configuration")?;
+        Ok(t)
+    }
+
     /// The file's configuration, or the shipped default without one.
     ///
     /// # Errors

@@ -88,22 +88,19 @@ impl Ports {
         })
     }
 
-    /// Stamps `ingest_ns` and publishes.
+    /// Stamps `ingest_ns` and publishes on the sample's topic (its message type's publisher).
     pub fn publish(&self, sample: &Sample) -> Result<(), IpcError> {
-        let now = mono_ns();
-        fn stamped<T: Message>(mut m: T, now: u64) -> T {
-            m.set_ingest_ns(now);
-            m
-        }
-        match sample.message {
-            AnyMessage::Imu(m) => self.imu.publish(stamped(m, now)).map(drop),
-            AnyMessage::Ins(m) => self.ins.publish(stamped(m, now)).map(drop),
-            AnyMessage::Air(m) => self.air.publish(stamped(m, now)).map(drop),
-            AnyMessage::Controls(m) => self.controls.publish(stamped(m, now)).map(drop),
-            AnyMessage::RotorSpeed(m) => self.rotor.publish(stamped(m, now)).map(drop),
-            AnyMessage::Anemometer(m) => self.anemometer.publish(stamped(m, now)).map(drop),
-            AnyMessage::TruthWind(m) => self.truth_wind.publish(stamped(m, now)).map(drop),
-            AnyMessage::TruthState(m) => self.truth_state.publish(stamped(m, now)).map(drop),
+        let mut message = sample.message;
+        message.set_ingest_ns(mono_ns());
+        match message {
+            AnyMessage::Imu(m) => self.imu.publish(m).map(drop),
+            AnyMessage::Ins(m) => self.ins.publish(m).map(drop),
+            AnyMessage::Air(m) => self.air.publish(m).map(drop),
+            AnyMessage::Controls(m) => self.controls.publish(m).map(drop),
+            AnyMessage::RotorSpeed(m) => self.rotor.publish(m).map(drop),
+            AnyMessage::Anemometer(m) => self.anemometer.publish(m).map(drop),
+            AnyMessage::TruthWind(m) => self.truth_wind.publish(m).map(drop),
+            AnyMessage::TruthState(m) => self.truth_state.publish(m).map(drop),
             _ => Ok(()),
         }
     }
