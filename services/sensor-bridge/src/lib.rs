@@ -8,6 +8,7 @@
 //! - [`live`]: the live source — the link, its reader thread, reordering, silence, HEARTBEAT;
 //! - [`replay`]: a capture published at real time × rate or paced by acknowledgement;
 //! - [`options`]: the command line, and the options of the two sources;
+//! - [`outlet`]: validation, publication and counts of a live source, behind a sink trait;
 //! - [`ports`]: the raw topics' publishers and the watermark;
 //! - [`pacing`]: when the next sample may go out: at real time × rate, or — for `--max` —
 //!   by acknowledgement, never more than a bounded window of vehicle time ahead of the slowest
@@ -16,6 +17,7 @@
 pub mod live;
 pub mod mavlink;
 pub mod options;
+pub mod outlet;
 pub mod pacing;
 pub mod ports;
 pub mod replay;

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, bail};
 use heliwind_shared::capture::AnyMessage;
 use heliwind_shared::cli::ServiceArgs;
-use heliwind_shared::ipc::{self, HealthCounters};
+use heliwind_shared::ipc;
 use heliwind_shared::messages::health_status;
 use heliwind_shared::service::Service;
 use heliwind_shared::vehicle::Vehicle;
@@ -22,9 +22,9 @@ use mavlink::error::MessageReadError;
 use mavlink::{MavConnection, MavHeader};
 
 use crate::mavlink::{LinkStats, Mapper, Reorder};
+use crate::outlet::Outlet;
 use crate::ports::Ports;
-use crate::source::{self, REPUBLISHED, Sample};
-use crate::validate::Validator;
+use crate::source::{self, REPUBLISHED};
 
 /// Messages in flight between the reader thread and the main loop (seconds of a fast link).
 const QUEUE: usize = 4096;
@@ -90,13 +90,7 @@ pub fn run(opts: &LiveOptions, service_args: &ServiceArgs) -> anyhow::Result<ser
 
     let mut mapper = Mapper::new(vehicle.mavlink.clone(), vehicle.air_density_kgpm3);
     let mut reorder = Reorder::new(opts.reorder_ns);
-    let mut outlet = Outlet {
-        ports,
-        validator: Validator::default(),
-        counters: HealthCounters::default(),
-        published: [0; REPUBLISHED.len()],
-        rejected: BTreeMap::new(),
-    };
+    let mut outlet = Outlet::new(ports);
     let silence = opts.silence;
     // With no packet for four hold spans (at least 100 ms), what is held goes out: the link
     // paused. Shorter, a scheduling hiccup of the sender would let a late sample out of order.
@@ -184,47 +178,13 @@ pub fn run(opts: &LiveOptions, service_args: &ServiceArgs) -> anyhow::Result<ser
     let mut summary = summary(
         connection,
         &stats,
-        &outlet.published,
-        &outlet.rejected,
+        outlet.published(),
+        outlet.rejected(),
         silences,
         started,
     );
     summary["queue_overflow"] = overflowed.load(Ordering::Relaxed).into();
     Ok(summary)
-}
-
-/// Where mapped samples go: validated, published, counted.
-struct Outlet {
-    ports: Ports,
-    validator: Validator,
-    counters: HealthCounters,
-    published: [u64; REPUBLISHED.len()],
-    rejected: BTreeMap<(&'static str, &'static str), u64>,
-}
-
-impl Outlet {
-    fn publish(&mut self, sample: &Sample) -> anyhow::Result<()> {
-        if let Err(reason) = self.validator.check(sample.topic, &sample.message) {
-            self.counters.rejected += 1;
-            *self
-                .rejected
-                .entry((sample.topic, reason.name()))
-                .or_insert(0) += 1;
-            return Ok(());
-        }
-        self.ports.publish(sample)?;
-        if let Some(k) = REPUBLISHED.iter().position(|t| *t == sample.topic) {
-            self.published[k] += 1;
-        }
-        let t = sample.message.t_ns();
-        self.counters.t_ns = self.counters.t_ns.max(t);
-        self.counters.published += 1;
-        // Every sample up to this one is out (they leave in time order).
-        if self.ports.watermark.due(t) {
-            self.ports.watermark.announce_at(t)?;
-        }
-        Ok(())
-    }
 }
 
 fn summary(
