@@ -267,6 +267,8 @@ fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, Pa
 /// Runs the whole pipeline on a capture.
 pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     ipc::signals::install().context("installing the signal handler")?;
+    // A supervisor handles a signal at any time: it stops its children.
+    ipc::signals::started();
     // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
     let mut capture = read_capture(&plan.capture)?;
     capture.require_raw_inputs(&plan.capture.display().to_string())?;
@@ -768,6 +770,8 @@ pub struct LivePlan {
 /// flight is now instead of starting the capture again.
 pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
     ipc::signals::install().context("installing the signal handler")?;
+    // A supervisor handles a signal at any time: it stops its children.
+    ipc::signals::started();
     // One pipeline per namespace: a second `run` would start a second set beside this one.
     let _held = namespace::hold(&plan.namespace, "pipeline", None)?;
     let work = tempfile::tempdir().context("creating a working directory")?;

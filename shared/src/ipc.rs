@@ -124,18 +124,28 @@ pub mod signals {
     use core::sync::atomic::{AtomicBool, Ordering};
 
     static STOP: AtomicBool = AtomicBool::new(false);
+    static STARTED: AtomicBool = AtomicBool::new(false);
 
     extern "C" fn on_signal(_signal: libc::c_int) {
-        // Only async-signal-safe work here: one atomic store.
+        // Only async-signal-safe work here: atomics, and _exit.
+        if !STARTED.load(Ordering::SeqCst) {
+            // Still starting: nothing published, nothing to finish, and the start-up may be
+            // blocked where no flag is looked at (an iceoryx2 open that waits on a segment a
+            // killed process left half-created). Stop now, cleanly.
+            // SAFETY: _exit is async-signal-safe and takes no pointers.
+            unsafe { libc::_exit(0) };
+        }
         STOP.store(true, Ordering::SeqCst);
     }
 
-    /// Installs the handler for SIGTERM and SIGINT. Call first thing in `main`.
+    /// Installs the handler for SIGTERM and SIGINT. Call first thing in `main`. Until
+    /// [`started`] is called a signal ends the process at once with status 0; after it, it
+    /// sets the flag the event loop stops on.
     pub fn install() -> std::io::Result<()> {
         for signal in [libc::SIGTERM, libc::SIGINT] {
             // SAFETY: `sigaction` is called with a zeroed, then fully initialised struct whose
-            // handler is an `extern "C"` function doing only an atomic store, which is
-            // async-signal-safe. No SA_RESTART, so blocking waits return with EINTR.
+            // handler is an `extern "C"` function doing only async-signal-safe work (atomics,
+            // _exit). No SA_RESTART, so blocking waits return with EINTR.
             let rc = unsafe {
                 let mut action: libc::sigaction = core::mem::zeroed();
                 action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as usize;
@@ -148,6 +158,12 @@ pub mod signals {
             }
         }
         Ok(())
+    }
+
+    /// The service is up (its ports are open): from now on a signal asks the loop to stop, so
+    /// that the service finishes what it holds (a log file, the last health sample).
+    pub fn started() {
+        STARTED.store(true, Ordering::SeqCst);
     }
 
     /// Whether SIGTERM or SIGINT has arrived (or [`request_stop`] was called).
@@ -262,6 +278,7 @@ impl Context {
         } else {
             None
         };
+        crate::namespace::remove_orphaned_segments(namespace)?;
         let cleaned = remove_stale_resources(&config);
         if cleaned > 0 {
             tracing::info!(cleaned, "removed the resources of dead processes");

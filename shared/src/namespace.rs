@@ -157,6 +157,48 @@ fn belongs(name: &str, prefix: &str) -> bool {
     digits >= 20 && matches!(rest.as_bytes().get(digits), Some(b'_' | b'.') | None)
 }
 
+/// How old a segment still under construction must be before it counts as orphaned: a live
+/// creator sizes and initialises its segment within microseconds.
+pub const ORPHAN_AGE: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// Removes the namespace's shared-memory segments that a process killed while creating them
+/// left behind: empty (never sized) and not yet readable by their owner (iceoryx2 makes a
+/// segment readable once it is initialised), older than [`ORPHAN_AGE`]. iceoryx2 0.10 waits
+/// without a timeout for such a segment to be sized when it opens it — in the dead-node cleanup
+/// every node creation runs — so one of them would hang every later start of the namespace.
+/// Returns how many were removed.
+pub fn remove_orphaned_segments(namespace: &str) -> Result<usize, IpcError> {
+    use std::os::unix::fs::PermissionsExt as _;
+    let prefix = namespace_prefix(namespace)?;
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return Ok(0);
+    };
+    let now = std::time::SystemTime::now();
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Ok(meta) = e.metadata() else { continue };
+        let orphaned = belongs(name, &prefix)
+            && meta.is_file()
+            && meta.len() == 0
+            && meta.permissions().mode() & 0o400 == 0
+            && meta
+                .modified()
+                .ok()
+                .and_then(|t| now.duration_since(t).ok())
+                .is_some_and(|age| age >= ORPHAN_AGE);
+        if orphaned && std::fs::remove_file(e.path()).is_ok() {
+            tracing::warn!(
+                segment = name,
+                "removed a segment a killed process left half-created"
+            );
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// The global management segment of the namespace with `prefix`, in `/dev/shm`.
 fn management_segments(config: &Config, prefix: &str) -> Vec<PathBuf> {
     let suffix = config.global.node.global_mgmt_suffix.to_string();
@@ -237,6 +279,8 @@ pub fn remove_namespace_files(
 ) -> Result<Cleaned, IpcError> {
     let config = namespace_config(namespace, iox2_config)?;
     let prefix = namespace_prefix(namespace)?;
+    // Before iceoryx2's cleanup, which would wait on them for good.
+    remove_orphaned_segments(namespace)?;
     let mut cleaned = Cleaned {
         dead_nodes: remove_stale_resources(&config),
         ..Cleaned::default()

@@ -3,7 +3,8 @@
 //! A service main parses its arguments, builds its stage, opens a [`Service`], opens its ports
 //! on [`Service::ctx`] and hands a *pass* to [`Service::run`]. The runtime owns the rest:
 //!
-//! - the SIGTERM/SIGINT handler and the exit status ([`main`]);
+//! - the SIGTERM/SIGINT handler and the exit status ([`main`]): a signal during start-up ends
+//!   the process at once (status 0), one after the loop has started stops the loop;
 //! - the pipeline membership (its [`Context`]), `/health/<service>` at 1 Hz with the systemd
 //!   watchdog, and a last health sample and `STOPPING=1` when it ends;
 //! - for a consumer, its acknowledgement ([`crate::pacing`]): the upstream watermarks are read
@@ -100,6 +101,7 @@ impl Service {
         inputs: impl IntoIterator<Item = Option<&'a WakeListener>>,
         mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
+        ipc::signals::started();
         let ack = self.ack.as_ref();
         let mut listeners: Vec<&WakeListener> = inputs.into_iter().flatten().collect();
         listeners.extend(ack.into_iter().flat_map(Acknowledger::listeners));
@@ -116,6 +118,7 @@ impl Service {
         &mut self,
         mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
+        ipc::signals::started();
         let mut next_tick = ipc::mono_ns();
         while !ipc::signals::stop_requested() {
             let now = ipc::mono_ns();

@@ -83,6 +83,7 @@ pub fn run(opts: &LiveOptions, service_args: &ServiceArgs) -> anyhow::Result<ser
     );
     let mut service = Service::open("sensor-bridge", service_args)?;
     let ports = Ports::open(service.ctx())?;
+    ipc::signals::started();
     let (tx, rx) = mpsc::sync_channel(QUEUE);
     let overflowed = Arc::new(AtomicU64::new(0));
     spawn_reader(Arc::clone(&link), tx, Arc::clone(&overflowed))?;

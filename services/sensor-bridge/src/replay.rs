@@ -216,6 +216,8 @@ pub fn publish(
             .ok_or_else(|| BadInput(format!("--pace-on: `{name}` is not a consumer service")))?;
         progress.push(service.ctx().subscriber(topic, true)?);
     }
+    // Up: a signal from now on stops the replay where it is, with its summary.
+    ipc::signals::started();
     wait_for_consumers(opts.connect_timeout, &pace_on, &ports, &progress)?;
 
     let started = Instant::now();

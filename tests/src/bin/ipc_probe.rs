@@ -35,6 +35,7 @@ macro_rules! with_topics {
 
 fn main() -> ExitCode {
     heliwind_shared::cli::init_telemetry("warn");
+    ipc::signals::started();
     if ipc::signals::install().is_err() {
         return ExitCode::from(1);
     }

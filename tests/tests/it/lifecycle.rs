@@ -281,3 +281,104 @@ fn a_service_that_refuses_its_input_at_start_up_is_not_restarted() {
     );
     assert_eq!(clean.code, Some(0), "{}", clean.output());
 }
+
+/// Leaves in `ns` what a service killed while creating a service's segment leaves: a dead node
+/// and an empty, write-only `.dynamic` segment, modified `age` ago.
+fn leave_a_half_created_segment(ns: &str, age: Duration) -> PathBuf {
+    let mut first = Proc::start(
+        &bin("heliwind-wind-stats"),
+        &["--namespace", ns, "--log", "warn"],
+    )
+    .unwrap();
+    // Up once its health topic has a publisher (a test node of its own sees it).
+    let watcher = Context::new("test-watcher", ns, None).unwrap();
+    let health = watcher
+        .subscriber(topics::HEALTH_WIND_STATS, false)
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while health.publishers() == 0 {
+        assert!(Instant::now() < deadline, "wind-stats did not come up");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop((health, watcher));
+    first.signal(libc::SIGKILL);
+    first.wait_timeout(Duration::from_secs(10)).unwrap();
+    let segment = files_of(ns)
+        .into_iter()
+        .find(|p| p.extension().is_some_and(|e| e == "dynamic"))
+        .expect("a service segment of the killed process");
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .open(&segment)
+        .unwrap();
+    file.set_len(0).unwrap();
+    file.set_modified(std::time::SystemTime::now() - age)
+        .unwrap();
+    drop(file);
+    std::fs::set_permissions(
+        &segment,
+        std::os::unix::fs::PermissionsExt::from_mode(0o200),
+    )
+    .unwrap();
+    segment
+}
+
+#[test]
+fn a_segment_half_created_by_a_killed_process_neither_hangs_a_start_nor_outlives_a_sigterm() {
+    // iceoryx2 0.10 waits without a timeout for such a segment to be sized. An old one is
+    // removed before the node is created: the next start comes up.
+    let ns = unique_namespace("orphan");
+    let segment = leave_a_half_created_segment(&ns, Duration::from_secs(5));
+    let mut second = Proc::start(
+        &bin("heliwind-wind-stats"),
+        &["--namespace", &ns, "--log", "warn"],
+    )
+    .unwrap();
+    let watcher = Context::new("test-watcher", &ns, None).unwrap();
+    let health = watcher
+        .subscriber(topics::HEALTH_WIND_STATS, false)
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while health.receive().unwrap().is_none() {
+        assert!(
+            Instant::now() < deadline,
+            "no health from a service started beside a half-created segment"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(!segment.exists(), "the orphaned segment is still there");
+    second.signal(libc::SIGTERM);
+    assert_eq!(second.wait_timeout(Duration::from_secs(10)), Ok(Some(0)));
+    drop((health, watcher));
+
+    // A fresh one (its creator may still be at work) is left alone, and the start waits on it:
+    // a SIGTERM still ends that start at once, with status 0.
+    let ns = unique_namespace("orphan");
+    let segment = leave_a_half_created_segment(&ns, Duration::ZERO);
+    // However the test ends, the segment is aged before the namespace's files are removed
+    // (iceoryx2's cleanup would wait on a young one for good): dropped before `ns`.
+    let _aged = AgeOnDrop(segment);
+    let mut stuck = Proc::start(
+        &bin("heliwind-wind-stats"),
+        &["--namespace", &ns, "--log", "warn"],
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        stuck.wait_timeout(Duration::ZERO).is_err(),
+        "it should still be starting"
+    );
+    stuck.signal(libc::SIGTERM);
+    assert_eq!(stuck.wait_timeout(Duration::from_secs(5)), Ok(Some(0)));
+}
+
+/// Ages a half-created segment when dropped, so that the namespace's removal takes it.
+struct AgeOnDrop(PathBuf);
+
+impl Drop for AgeOnDrop {
+    fn drop(&mut self) {
+        if let Ok(file) = std::fs::OpenOptions::new().write(true).open(&self.0) {
+            let _ = file.set_modified(std::time::SystemTime::now() - Duration::from_secs(5));
+        }
+    }
+}
