@@ -381,6 +381,10 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
             break status;
         }
         if let Some((name, status)) = services.any_died() {
+            // The bridge may have finished between the two looks: that is its end, not a death.
+            if name == "sensor-bridge" {
+                break status;
+            }
             bail!("{name} exited early ({status}) during the replay");
         }
         let mut reached = None;

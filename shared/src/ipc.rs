@@ -17,6 +17,9 @@
 //! also captures SIGABRT, which would stop systemd's watchdog (`WatchdogSignal=SIGABRT`) from
 //! killing a hung service. The handler is installed without `SA_RESTART`, so a blocked epoll wait
 //! returns at once and the loop sees the flag: SIGTERM stops a service within milliseconds.
+//! Until the service says it has started ([`signals::started`], when its loop begins) a signal
+//! ends the process at once with status 0: nothing is published yet, and the start-up may be
+//! blocked inside iceoryx2 where no flag is looked at.
 //!
 //! # Namespaces
 //!

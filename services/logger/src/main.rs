@@ -39,7 +39,11 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     service::main(&args.service, || match &args.recover {
-        Some(broken) => recover_into(broken, &args.out).map(|said| println!("{said}")),
+        Some(broken) => {
+            // A recovery is not stopped half-way by a signal: it finishes its file.
+            heliwind_shared::ipc::signals::started();
+            recover_into(broken, &args.out).map(|said| println!("{said}"))
+        }
         None => run(&args),
     })
 }
