@@ -7,7 +7,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use heliwind_report::{ReferenceChoice, analyse, survey};
 
 #[allow(dead_code)]
-#[path = "../tests/integration/common.rs"]
+#[path = "../tests/it/common.rs"]
 mod common;
 
 fn six_minute_report(c: &mut Criterion) {

@@ -290,13 +290,15 @@ fn leave_a_half_created_segment(ns: &str, age: Duration) -> PathBuf {
         &["--namespace", ns, "--log", "warn"],
     )
     .unwrap();
-    // Up once its health topic has a publisher (a test node of its own sees it).
+    // Up once it publishes health, which it does only when every port is open: killed
+    // earlier, it could leave a half-created segment of its own, too young to be removed, on
+    // which the next start would wait for good.
     let watcher = Context::new("test-watcher", ns, None).unwrap();
     let health = watcher
         .subscriber(topics::HEALTH_WIND_STATS, false)
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(20);
-    while health.publishers() == 0 {
+    while health.receive().unwrap().is_none() {
         assert!(Instant::now() < deadline, "wind-stats did not come up");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -324,8 +326,6 @@ fn leave_a_half_created_segment(ns: &str, age: Duration) -> PathBuf {
 }
 
 #[test]
-#[ignore = "timed out once in three runs beside the other process tests (20 s wait), cause not \
-            found yet; passes alone (`scripts/test.sh -E 'test(half_created)' --run-ignored all`)"]
 fn a_segment_half_created_by_a_killed_process_neither_hangs_a_start_nor_outlives_a_sigterm() {
     // iceoryx2 0.10 waits without a timeout for such a segment to be sized. An old one is
     // removed before the node is created: the next start comes up.
@@ -336,19 +336,34 @@ fn a_segment_half_created_by_a_killed_process_neither_hangs_a_start_nor_outlives
         &["--namespace", &ns, "--log", "warn"],
     )
     .unwrap();
+    // The service alone removes the orphan: the test's own node (whose context would remove
+    // it too, and whose iceoryx2 node would clean the dead node beside the service's) is made
+    // only once it is gone.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while segment.exists() {
+        if let Ok(Some(status)) = second.child.try_wait() {
+            panic!("wind-stats ended ({status}) before it removed the orphaned segment");
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the orphaned segment is still there 20 s after the start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let watcher = Context::new("test-watcher", &ns, None).unwrap();
     let health = watcher
         .subscriber(topics::HEALTH_WIND_STATS, false)
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(20);
     while health.receive().unwrap().is_none() {
+        if let Ok(Some(status)) = second.child.try_wait() {
+            panic!("wind-stats ended ({status}) started beside a half-created segment");
+        }
         assert!(
             Instant::now() < deadline,
             "no health from a service started beside a half-created segment"
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(!segment.exists(), "the orphaned segment is still there");
     second.signal(libc::SIGTERM);
     assert_eq!(second.wait_timeout(Duration::from_secs(10)), Ok(Some(0)));
     drop((health, watcher));
