@@ -176,17 +176,9 @@ pub fn write_capture(
         capture_metadata(scenario, vehicle, seed, duration_s),
     )?;
     for sample in sim.by_ref() {
-        let topic = sample.topic();
-        match &sample {
-            Sample::Imu(m) => writer.write(topic, m)?,
-            Sample::Ins(m) => writer.write(topic, m)?,
-            Sample::Air(m) => writer.write(topic, m)?,
-            Sample::Rotor(m) => writer.write(topic, m)?,
-            Sample::Controls(m) => writer.write(topic, m)?,
-            Sample::Anemometer(m) => writer.write(topic, m)?,
-            Sample::TruthState(m) => writer.write(topic, m)?,
-            Sample::TruthWind(m) => writer.write(topic, m)?,
-        }
+        sample
+            .message()
+            .write_to(&mut writer, sample.topic(), sample.t_ns())?;
     }
     writer.finish()?;
     Ok(sim.summary())

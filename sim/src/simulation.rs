@@ -20,6 +20,7 @@
 use std::cmp::Ordering;
 use std::collections::{BTreeMap, BinaryHeap};
 
+use heliwind_shared::capture::AnyMessage;
 use heliwind_shared::messages::{
     Air, Anemometer, Controls, Imu, Ins, Message, RotorSpeed, TruthState, TruthWind,
 };
@@ -35,97 +36,73 @@ use crate::sensors::{self, FaultAction, FaultInjector, ImuModel, Noise};
 use crate::truth::{self, ACT, GUST, N, POS, TruthModel, wrap_pi};
 use crate::wind::WindField;
 
-/// One message of a simulated capture.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Sample {
-    /// `/sensors/imu`.
-    Imu(Imu),
-    /// `/sensors/ins`.
-    Ins(Ins),
-    /// `/sensors/air`.
-    Air(Air),
-    /// `/sensors/rotor`.
-    Rotor(RotorSpeed),
-    /// `/fcs/controls`.
-    Controls(Controls),
-    /// `/reference/anemometer`.
-    Anemometer(Anemometer),
-    /// `/truth/state`.
-    TruthState(TruthState),
-    /// `/truth/wind`.
-    TruthWind(TruthWind),
+/// Declares [`Sample`] from one table: variant, message type and capture topic, in the order of
+/// the topics at equal `t_ns` (sensors before the command of the same instant).
+macro_rules! samples {
+    ($($variant:ident($ty:ty) => $topic:ident),* $(,)?) => {
+        /// One message of a simulated capture, tagged with the capture topic it goes on. What
+        /// every message has (`t_ns`, `seq`, its schema and encoding) is [`AnyMessage`]'s.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum Sample {
+            $(
+                #[doc = concat!("On `topics::", stringify!($topic), "`.")]
+                $variant($ty),
+            )*
+        }
+
+        /// How many capture topics there are.
+        const TOPIC_COUNT: usize = [$(stringify!($variant)),*].len();
+
+        impl Sample {
+            /// The topic it is published on.
+            pub fn topic(&self) -> &'static str {
+                match self { $(Sample::$variant(_) => topics::$topic.name()),* }
+            }
+
+            /// The message.
+            pub fn message(&self) -> AnyMessage {
+                match *self { $(Sample::$variant(m) => m.into()),* }
+            }
+
+            fn set_seq(&mut self, seq: u64) {
+                match self { $(Sample::$variant(m) => m.set_seq(seq)),* }
+            }
+
+            /// Its topic's place in the table, from 0.
+            fn rank(&self) -> usize {
+                let mut rank = 0;
+                $(
+                    if matches!(self, Sample::$variant(_)) {
+                        return rank;
+                    }
+                    rank += 1;
+                )*
+                rank
+            }
+        }
+    };
 }
 
-/// Topic order at equal `t_ns` (sensors before the command of the same instant).
-const TOPIC_COUNT: usize = 8;
+samples! {
+    Imu(Imu) => SENSORS_IMU,
+    Ins(Ins) => SENSORS_INS,
+    Air(Air) => SENSORS_AIR,
+    Rotor(RotorSpeed) => SENSORS_ROTOR,
+    Controls(Controls) => FCS_CONTROLS,
+    Anemometer(Anemometer) => REFERENCE_ANEMOMETER,
+    TruthState(TruthState) => TRUTH_STATE,
+    TruthWind(TruthWind) => TRUTH_WIND,
+}
 
 impl Sample {
-    /// The topic it is published on.
-    pub fn topic(&self) -> &'static str {
-        match self {
-            Sample::Imu(_) => topics::SENSORS_IMU.name(),
-            Sample::Ins(_) => topics::SENSORS_INS.name(),
-            Sample::Air(_) => topics::SENSORS_AIR.name(),
-            Sample::Rotor(_) => topics::SENSORS_ROTOR.name(),
-            Sample::Controls(_) => topics::FCS_CONTROLS.name(),
-            Sample::Anemometer(_) => topics::REFERENCE_ANEMOMETER.name(),
-            Sample::TruthState(_) => topics::TRUTH_STATE.name(),
-            Sample::TruthWind(_) => topics::TRUTH_WIND.name(),
-        }
-    }
-
     /// Its `t_ns`.
     pub fn t_ns(&self) -> u64 {
-        match self {
-            Sample::Imu(m) => m.t_ns,
-            Sample::Ins(m) => m.t_ns,
-            Sample::Air(m) => m.t_ns,
-            Sample::Rotor(m) => m.t_ns,
-            Sample::Controls(m) => m.t_ns,
-            Sample::Anemometer(m) => m.t_ns,
-            Sample::TruthState(m) => m.t_ns,
-            Sample::TruthWind(m) => m.t_ns,
-        }
+        self.message().t_ns()
     }
 
     /// Its `seq`.
     pub fn seq(&self) -> u64 {
-        match self {
-            Sample::Imu(m) => m.seq,
-            Sample::Ins(m) => m.seq,
-            Sample::Air(m) => m.seq,
-            Sample::Rotor(m) => m.seq,
-            Sample::Controls(m) => m.seq,
-            Sample::Anemometer(m) => m.seq,
-            Sample::TruthState(m) => m.seq,
-            Sample::TruthWind(m) => m.seq,
-        }
-    }
-
-    fn rank(&self) -> usize {
-        match self {
-            Sample::Imu(_) => 0,
-            Sample::Ins(_) => 1,
-            Sample::Air(_) => 2,
-            Sample::Rotor(_) => 3,
-            Sample::Controls(_) => 4,
-            Sample::Anemometer(_) => 5,
-            Sample::TruthState(_) => 6,
-            Sample::TruthWind(_) => 7,
-        }
-    }
-
-    fn set_seq(&mut self, seq: u64) {
-        match self {
-            Sample::Imu(m) => m.set_seq(seq),
-            Sample::Ins(m) => m.set_seq(seq),
-            Sample::Air(m) => m.set_seq(seq),
-            Sample::Rotor(m) => m.set_seq(seq),
-            Sample::Controls(m) => m.set_seq(seq),
-            Sample::Anemometer(m) => m.set_seq(seq),
-            Sample::TruthState(m) => m.set_seq(seq),
-            Sample::TruthWind(m) => m.set_seq(seq),
-        }
+        self.message().seq()
     }
 }
 
