@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
-use plotters::coord::ranged1d::Ranged;
+use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -240,24 +240,15 @@ fn panel(
     y: (f64, f64),
     lines: Vec<Line>,
 ) -> PlotResult {
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 15))
-        .margin(6)
-        .x_label_area_size(if x_desc.is_empty() { 22 } else { 34 })
-        .y_label_area_size(56)
-        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .label_style((FONT, 11))
-        .axis_desc_style((FONT, 12))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
-    draw_lines(&mut chart, lines)
+    let text = PanelText {
+        caption: 15,
+        y_labels: 56,
+        x_format: None,
+    };
+    chart(area, title, text, (x_desc, y_desc), x.0..x.1, y, lines)
 }
 
-/// A chart panel with a logarithmic x axis.
+/// A chart panel with a logarithmic x axis (narrower: the spectra stand three in a row).
 fn log_panel(
     area: &Area<'_>,
     title: &str,
@@ -267,21 +258,52 @@ fn log_panel(
     y: (f64, f64),
     lines: Vec<Line>,
 ) -> PlotResult {
+    let text = PanelText {
+        caption: 14,
+        y_labels: 50,
+        x_format: Some(&|v| format!("{v}")),
+    };
+    let x = (x.0..x.1).log_scale();
+    chart(area, title, text, (x_desc, y_desc), x, y, lines)
+}
+
+/// The sizes and the x-label format of a panel.
+struct PanelText<'f> {
+    caption: u32,
+    y_labels: u32,
+    x_format: Option<&'f dyn Fn(&f64) -> String>,
+}
+
+/// A panel over the x axis `x` (a linear range, or one made logarithmic).
+fn chart<X>(
+    area: &Area<'_>,
+    title: &str,
+    text: PanelText<'_>,
+    (x_desc, y_desc): (&str, &str),
+    x: X,
+    y: (f64, f64),
+    lines: Vec<Line>,
+) -> PlotResult
+where
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 14))
+        .caption(title, (FONT, text.caption))
         .margin(6)
         .x_label_area_size(if x_desc.is_empty() { 22 } else { 34 })
-        .y_label_area_size(50)
-        .build_cartesian_2d((x.0..x.1).log_scale(), y.0..y.1)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
+        .y_label_area_size(text.y_labels)
+        .build_cartesian_2d(x, y.0..y.1)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
         .y_desc(y_desc)
         .label_style((FONT, 11))
         .axis_desc_style((FONT, 12))
-        .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| format!("{v}"))
-        .draw()?;
+        .light_line_style(RGBColor(235, 235, 235));
+    if let Some(format) = text.x_format {
+        mesh.x_label_formatter(format);
+    }
+    mesh.draw()?;
     draw_lines(&mut chart, lines)
 }
 
