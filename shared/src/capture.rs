@@ -110,7 +110,16 @@ macro_rules! any_message {
             /// Decodes `json` as the schema named `schema`; `None` for a schema heliwind does not know.
             pub fn decode(schema: &str, json: &[u8]) -> Option<Result<AnyMessage, serde_json::Error>> {
                 $( if schema == <$variant as Message>::SCHEMA_NAME {
-                    return Some(serde_json::from_slice::<$variant>(json).map(AnyMessage::$variant));
+                    return Some(<$variant as Message>::from_json(json).map(AnyMessage::$variant));
+                } )*
+                None
+            }
+
+            /// The JSON Schema of the schema named `schema` ([`Message::schema_json`]); `None`
+            /// for a schema heliwind does not know.
+            pub fn schema_json(schema: &str) -> Option<serde_json::Value> {
+                $( if schema == <$variant as Message>::SCHEMA_NAME {
+                    return Some(<$variant as Message>::schema_json());
                 } )*
                 None
             }
@@ -241,7 +250,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
         msg: &T,
         publish_time_ns: u64,
     ) -> Result<(), CaptureError> {
-        let json = serde_json::to_vec(msg).map_err(|e| CaptureError::Write {
+        let json = msg.to_json().map_err(|e| CaptureError::Write {
             file: self.file.clone(),
             reason: e.to_string(),
         })?;

@@ -22,9 +22,9 @@ use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-/// JSON cannot carry NaN or ±∞: a non-finite float is written as `null` and read back as NaN,
-/// so that a capture can hold a faulty sensor sample (the reader's validation then rejects it)
-/// instead of failing to encode. The schemas say so (`number` or `null`).
+/// JSON cannot carry NaN or ±∞. serde's view of a float field: a non-finite value is `null`, and
+/// `null` reads back as NaN (as older captures and logs carry it). What goes into a file is
+/// [`Message::to_json`]'s form, which [`nonfinite`] makes from this one.
 mod nullable {
     use serde::de::Error as _;
     use serde::{Deserialize, Deserializer, Serializer};
@@ -104,14 +104,176 @@ pub trait Message:
     /// Sets the ingest stamp (done by sensor-bridge on raw samples).
     fn set_ingest_ns(&mut self, ingest_ns: u64);
 
-    /// The JSON Schema (draft 2020-12) of this type, generated from the type.
+    /// The JSON Schema (draft 2020-12) of this type, generated from the type: every float a
+    /// `number` (no type unions, which Foxglove's and Lichtblick's schema parser refuse), the
+    /// scalar floats not required, and the optional [`NONFINITE`] list.
     fn schema_json() -> serde_json::Value {
         let mut schema =
             serde_json::to_value(schemars::schema_for!(Self)).unwrap_or(serde_json::Value::Null);
+        nonfinite::schema(&mut schema);
         if let Some(object) = schema.as_object_mut() {
             object.insert("title".into(), Self::SCHEMA_NAME.into());
         }
         schema
+    }
+
+    /// The message as a file holds it (MCAP message encoding `json`). A finite message is
+    /// plain JSON; where a float is NaN or ±∞, a scalar field is left out and an array
+    /// element written as 0, and the message's [`NONFINITE`] list names each of them.
+    ///
+    /// # Errors
+    /// What `serde_json` says (it cannot fail on these types).
+    fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+        let json = serde_json::to_vec(self)?;
+        if !nonfinite::holds(&json, b"null") {
+            return Ok(json);
+        }
+        let mut value = serde_json::to_value(self)?;
+        nonfinite::mark(&mut value);
+        serde_json::to_vec(&value)
+    }
+
+    /// Reads a message as [`Message::to_json`] writes it, or as older files hold it (`null`
+    /// for a non-finite float). Every field but `seq` and `ingest_ns` is required, unless the
+    /// [`NONFINITE`] list names it; unknown fields are ignored.
+    ///
+    /// # Errors
+    /// A malformed message: the error names the field (or the [`NONFINITE`] entry).
+    fn from_json(json: &[u8]) -> serde_json::Result<Self> {
+        if !nonfinite::holds(json, NONFINITE.as_bytes()) {
+            return serde_json::from_slice(json);
+        }
+        let mut value: serde_json::Value = serde_json::from_slice(json)?;
+        nonfinite::restore(&mut value)?;
+        serde_json::from_value(value)
+    }
+}
+
+/// The field of a message in a file that lists its non-finite floats (a heliwind extension of
+/// the contract): `"airspeed_mps"` for a scalar left out, `"gyro_radps[1]"` for an array
+/// element written as 0. Both read back as NaN.
+pub const NONFINITE: &str = "nonfinite";
+
+/// The file form of non-finite floats, in a way every JSON-Schema reader takes: Foxglove's and
+/// Lichtblick's parser accepts a field only with one `type` (`number`, `integer`, `boolean`,
+/// `string`, `object`, `array` of one of those) or a `oneOf` of numeric constants, so a float
+/// cannot be "`number` or `null`". A scalar left out shows as a gap in a viewer's plot.
+mod nonfinite {
+    use serde::de::Error as _;
+    use serde_json::Value;
+
+    /// Whether `json` holds `needle` (a message has no string field that could hold it).
+    pub fn holds(json: &[u8], needle: &[u8]) -> bool {
+        json.windows(needle.len()).any(|w| w == needle)
+    }
+
+    /// serde's form (`null`) → the file's form.
+    pub fn mark(value: &mut Value) {
+        let Some(fields) = value.as_object_mut() else {
+            return;
+        };
+        let mut listed: Vec<Value> = Vec::new();
+        fields.retain(|name, v| {
+            let finite = !v.is_null();
+            if !finite {
+                listed.push(name.clone().into());
+            }
+            finite
+        });
+        for (name, v) in fields.iter_mut() {
+            for (i, item) in v.as_array_mut().into_iter().flatten().enumerate() {
+                if item.is_null() {
+                    *item = 0.into();
+                    listed.push(format!("{name}[{i}]").into());
+                }
+            }
+        }
+        if !listed.is_empty() {
+            fields.insert(super::NONFINITE.into(), listed.into());
+        }
+    }
+
+    /// The file's form → serde's form; the list removed.
+    pub fn restore(value: &mut Value) -> serde_json::Result<()> {
+        let Some(fields) = value.as_object_mut() else {
+            return Ok(());
+        };
+        let Some(listed) = fields.remove(super::NONFINITE) else {
+            return Ok(());
+        };
+        let bad =
+            |what: &str| serde_json::Error::custom(format!("field `{}`: {what}", super::NONFINITE));
+        let Value::Array(listed) = listed else {
+            return Err(bad("not an array of field names"));
+        };
+        for entry in &listed {
+            let name = entry
+                .as_str()
+                .ok_or_else(|| bad("an entry is not a string"))?;
+            match name.strip_suffix(']').and_then(|n| n.split_once('[')) {
+                Some((array, index)) => {
+                    let slot = index
+                        .parse::<usize>()
+                        .ok()
+                        .and_then(|i| fields.get_mut(array)?.as_array_mut()?.get_mut(i))
+                        .ok_or_else(|| bad(&format!("`{name}` is no element of an array field")))?;
+                    *slot = Value::Null;
+                }
+                None if fields.get(name).is_some_and(|v| !v.is_null()) => {
+                    return Err(bad(&format!("`{name}` is listed but holds a value")));
+                }
+                None => {
+                    fields.insert(name.to_owned(), Value::Null);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// schemars' schema (`"type": ["number", "null"]`) → the file form's: `number`, a scalar
+    /// float not required, the list declared.
+    pub fn schema(schema: &mut Value) {
+        let Some(root) = schema.as_object_mut() else {
+            return;
+        };
+        let mut optional: Vec<String> = Vec::new();
+        if let Some(Value::Object(props)) = root.get_mut("properties") {
+            for (name, prop) in props.iter_mut() {
+                if number_or_null(prop) {
+                    optional.push(name.clone());
+                }
+                if let Some(items) = prop.get_mut("items") {
+                    number_or_null(items);
+                }
+            }
+            props.insert(
+                super::NONFINITE.into(),
+                serde_json::json!({
+                    "type": "array",
+                    "items": { "type": "string" },
+                    "description": "The message's non-finite floats (NaN, ±∞), absent when \
+                        there are none: a scalar field named here is left out, an array \
+                        element `name[i]` is written as 0; both mean NaN.",
+                }),
+            );
+        }
+        if let Some(Value::Array(required)) = root.get_mut("required") {
+            required.retain(|r| r.as_str().is_none_or(|r| !optional.iter().any(|o| o == r)));
+        }
+    }
+
+    /// Makes a `["number", "null"]` type `number`; whether it was one.
+    fn number_or_null(prop: &mut Value) -> bool {
+        let Some(ty) = prop.get_mut("type") else {
+            return false;
+        };
+        let union = ty.as_array().is_some_and(|t| {
+            t.len() == 2 && t.contains(&"number".into()) && t.contains(&"null".into())
+        });
+        if union {
+            *ty = "number".into();
+        }
+        union
     }
 }
 

@@ -23,8 +23,10 @@ Both use MAVLink 2 with the ``ardupilotmega`` dialect (it contains ``common``); 
 
 The capture (what ``autopilot`` reads)
 --------------------------------------
-Only four topics are read, by channel topic, each message a JSON object (a JSON ``null`` in a
-number field is read as NaN, as heliwind writes non-finite numbers):
+Only four topics are read, by channel topic, each message a JSON object. A non-finite number
+is read as NaN where the message's ``nonfinite`` list names it (a scalar field left out, an
+array element ``name[i]`` written as 0: heliwind's form), or where the number is JSON ``null``
+(older files):
 
 * ``/sensors/imu``: ``t_ns``, ``gyro_radps`` [p, q, r], ``accel_mps2`` [ax, ay, az] (body FRD,
   specific force);
@@ -211,8 +213,20 @@ def _vec(values, n):
     return [_num(v) for v in values]
 
 
+def _restore_nonfinite(data):
+    """The message with each float its ``nonfinite`` list names set to None (read as NaN)."""
+    for entry in data.pop("nonfinite", []):
+        name, bracket, index = entry.partition("[")
+        if bracket:
+            data[name][int(index.rstrip("]"))] = None
+        else:
+            data[name] = None
+    return data
+
+
 def _parse_sample(topic, data):
     """The fields of one sample that the autopilot needs, as floats."""
+    data = _restore_nonfinite(data)
     if topic == TOPIC_IMU:
         return {"gyro": _vec(data["gyro_radps"], 3), "accel": _vec(data["accel_mps2"], 3)}
     if topic == TOPIC_INS:

@@ -21,14 +21,18 @@ fn check<T: Message + PartialEq>(msg: T) {
         "{}",
         T::SCHEMA_NAME
     );
-    // Every field is typed and has a description with its unit.
+    // Every field is typed and has a description with its unit; the schema also declares the
+    // list of non-finite floats.
     let props = schema["properties"].as_object().unwrap();
     assert_eq!(
         props.len(),
-        json.as_object().unwrap().len(),
+        json.as_object().unwrap().len() + 1,
         "{}",
         T::SCHEMA_NAME
     );
+    assert!(props.contains_key(NONFINITE), "{}", T::SCHEMA_NAME);
+    // What a file holds reads back as the message.
+    assert_eq!(T::from_json(&msg.to_json().unwrap()).unwrap(), msg);
     for (name, prop) in props {
         assert!(
             prop.get("description")
@@ -77,16 +81,84 @@ proptest! {
 }
 
 #[test]
-fn non_finite_floats_travel_as_null_and_come_back_as_nan() {
+fn non_finite_floats_in_a_file_are_listed_left_out_or_zero_and_come_back_as_nan() {
     let imu = Imu {
         t_ns: 5,
         gyro_radps: [f64::NAN, 1.0, f64::INFINITY],
         ..Default::default()
     };
-    let json = serde_json::to_value(imu).unwrap();
-    assert_eq!(json["gyro_radps"], serde_json::json!([null, 1.0, null]));
-    let back: Imu = serde_json::from_value(json).unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&imu.to_json().unwrap()).unwrap();
+    assert_eq!(json["gyro_radps"], serde_json::json!([0, 1.0, 0]));
+    assert_eq!(
+        json[NONFINITE],
+        serde_json::json!(["gyro_radps[0]", "gyro_radps[2]"])
+    );
+    let back = Imu::from_json(&imu.to_json().unwrap()).unwrap();
     assert!(back.gyro_radps[0].is_nan() && back.gyro_radps[2].is_nan());
+    assert_eq!(back.gyro_radps[1], 1.0);
+
+    let air = Air {
+        t_ns: 5,
+        airspeed_mps: f64::NAN,
+        density_kgpm3: 1.2,
+        ..Default::default()
+    };
+    let json: serde_json::Value = serde_json::from_slice(&air.to_json().unwrap()).unwrap();
+    assert!(json.get("airspeed_mps").is_none(), "{json}");
+    assert_eq!(json[NONFINITE], serde_json::json!(["airspeed_mps"]));
+    let back = Air::from_json(&air.to_json().unwrap()).unwrap();
+    assert!(back.airspeed_mps.is_nan());
+    assert_eq!(back.density_kgpm3, 1.2);
+}
+
+#[test]
+fn a_finite_message_is_plain_json_and_older_files_null_still_reads_as_nan() {
+    let air = Air {
+        t_ns: 5,
+        airspeed_mps: 3.0,
+        ..Default::default()
+    };
+    assert_eq!(air.to_json().unwrap(), serde_json::to_vec(&air).unwrap());
+    let old = Air::from_json(br#"{"t_ns": 1, "airspeed_mps": null, "density_kgpm3": 0}"#).unwrap();
+    assert!(old.airspeed_mps.is_nan());
+    let old =
+        Imu::from_json(br#"{"t_ns": 1, "gyro_radps": [null, 0, 0], "accel_mps2": [0, 0, -9.81]}"#)
+            .unwrap();
+    assert!(old.gyro_radps[0].is_nan());
+}
+
+#[test]
+fn a_field_neither_present_nor_listed_is_still_missing_and_a_bad_list_is_named() {
+    let err = |json: &str| Air::from_json(json.as_bytes()).unwrap_err().to_string();
+    let missing = err(r#"{"t_ns": 1, "density_kgpm3": 0, "nonfinite": []}"#);
+    assert!(missing.contains("airspeed_mps"), "{missing}");
+    for (json, says) in [
+        (
+            r#"{"t_ns": 1, "density_kgpm3": 0, "nonfinite": 3}"#,
+            "not an array",
+        ),
+        (
+            r#"{"t_ns": 1, "density_kgpm3": 0, "nonfinite": [3]}"#,
+            "not a string",
+        ),
+        (
+            r#"{"t_ns": 1, "airspeed_mps": 2, "density_kgpm3": 0, "nonfinite": ["airspeed_mps"]}"#,
+            "holds a value",
+        ),
+        (
+            r#"{"t_ns": 1, "airspeed_mps": 2, "density_kgpm3": 0, "nonfinite": ["density_kgpm3[1]"]}"#,
+            "no element",
+        ),
+    ] {
+        let text = err(json);
+        assert!(
+            text.contains(NONFINITE) && text.contains(says),
+            "{json}: {text}"
+        );
+    }
+    let imu = r#"{"t_ns": 1, "gyro_radps": [0, 0, 0], "accel_mps2": [0, 0, 0], "nonfinite": ["gyro_radps[3]"]}"#;
+    let text = Imu::from_json(imu.as_bytes()).unwrap_err().to_string();
+    assert!(text.contains("gyro_radps[3]"), "{text}");
 }
 
 #[test]
