@@ -116,7 +116,7 @@ pub struct Trim {
 }
 
 /// Where the vibration is: rotor speed and blade count.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Rotor {
     /// Main-rotor speed, rpm.
     pub main_rpm: f64,

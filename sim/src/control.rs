@@ -29,7 +29,7 @@ use crate::truth::{N, wrap_pi};
 pub const DESIGN_STATES: usize = 20;
 
 /// Who flies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FlightMode {
     /// The LQR autopilot, tightly closed (the paper's closed-loop test).
     Autopilot,

@@ -156,7 +156,11 @@ pub fn capture_metadata(
         "simulator".into(),
         concat!("heliwind-sim ", env!("CARGO_PKG_VERSION")).into(),
     );
-    m.insert("parameters".into(), format!("{scenario:?}"));
+    m.insert(
+        "parameters".into(),
+        // Plain numbers, flags and names: serde_json cannot fail on them.
+        serde_json::to_string(scenario).unwrap_or_else(|e| format!(r#"{{"error": "{e}"}}"#)),
+    );
     m
 }
 

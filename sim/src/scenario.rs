@@ -98,7 +98,7 @@ pub fn scenarios() -> &'static [ScenarioInfo] {
 }
 
 /// Sample rates of the topics.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct Rates {
     /// `/sensors/imu`, Hz.
     pub imu_hz: f64,
@@ -117,7 +117,7 @@ pub struct Rates {
 }
 
 /// How the helicopter is flown.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct FlightParams {
     /// Autopilot or pilot.
     pub mode: FlightMode,
@@ -138,7 +138,7 @@ pub struct FlightParams {
 /// says so (it overrides the file's `[imu] offset_m` and `[linear] delay_s`). The estimator of
 /// such a flight is given the same file ([`Scenario::vehicle_as_flown`]): these are installation
 /// facts that are measured, not model errors.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Installation {
     /// IMU position relative to the CG, body FRD, m (`None`: the file's).
     pub imu_offset_m: Option<[f64; 3]>,
@@ -147,7 +147,7 @@ pub struct Installation {
 }
 
 /// All sensor parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct SensorParams {
     /// IMU.
     pub imu: ImuParams,
@@ -218,7 +218,7 @@ impl SensorParams {
 }
 
 /// Every parameter of a simulated flight.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, PartialEq)]
 pub struct Scenario {
     /// Name (metadata of the capture).
     pub name: String,

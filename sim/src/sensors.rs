@@ -17,7 +17,7 @@ use rand_distr::StandardNormal;
 use crate::rng::{self, Stream};
 
 /// IMU errors.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct ImuParams {
     /// White noise σ of each gyro sample, rad/s.
     pub gyro_noise_radps: f64,
@@ -35,7 +35,7 @@ pub struct ImuParams {
 }
 
 /// INS errors (white).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct InsParams {
     /// σ of roll, pitch, yaw, rad.
     pub euler_noise_rad: [f64; 3],
@@ -46,7 +46,7 @@ pub struct InsParams {
 }
 
 /// Pitot errors.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct PitotParams {
     /// White noise σ, m/s.
     pub noise_mps: f64,
@@ -55,7 +55,7 @@ pub struct PitotParams {
 }
 
 /// The ground anemometer.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct AnemometerParams {
     /// Distance upwind of the hover point (same height), m.
     pub distance_m: f64,
@@ -66,7 +66,7 @@ pub struct AnemometerParams {
 }
 
 /// Faults of one topic.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct TopicFaults {
     /// Mean number of dropouts (gaps) per minute.
     pub dropouts_per_min: f64,
@@ -103,7 +103,7 @@ impl TopicFaults {
 }
 
 /// Faults of the raw input topics.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct Faults {
     /// `/sensors/imu`.
     pub imu: TopicFaults,
@@ -269,7 +269,7 @@ impl Noise {
 /// How the rotor really turns: what makes the vibration lines and what `/sensors/rotor` reads.
 /// By default the vehicle file's `[rotor]` at a constant speed; a capture whose lines the
 /// pipeline was never told gives another rotor here (the file may have none) and a drift.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct RotorTruth {
     /// The true rotor; `None`: the vehicle file's `[rotor]` (no vibration without one).
     pub rotor: Option<heliwind_shared::vehicle::Rotor>,

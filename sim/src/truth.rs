@@ -61,7 +61,7 @@ pub const ACT: usize = 16;
 pub const GUST: usize = 20;
 
 /// How the truth vehicle differs from its vehicle file.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct Mismatch {
     /// Truth mass as a multiple of the file's base mass; `None`: the file's `current_kg`.
     pub mass_ratio: Option<f64>,

@@ -31,7 +31,7 @@ use crate::rng::{self, Stream};
 pub const BACK_MARGIN_M: f64 = 50.0;
 
 /// Dryden turbulence options.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct TurbulenceParams {
     /// Turbulence on (false: `δW = 0`).
     pub enabled: bool,
@@ -43,7 +43,7 @@ pub struct TurbulenceParams {
 }
 
 /// Sustained wind and turbulence of a scenario.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
 pub struct WindParams {
     /// Sustained wind speed at `reference_height_m`, m/s.
     pub speed_mps: f64,

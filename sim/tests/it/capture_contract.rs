@@ -222,3 +222,30 @@ fn an_invalid_scenario_is_an_error_that_names_the_parameter() {
     let e = heliwind_sim::Simulation::new(&s, &v, 1, -1.0).unwrap_err();
     assert!(e.to_string().contains("duration_s"), "{e}");
 }
+
+#[test]
+fn the_capture_records_its_scenario_as_json() {
+    let scenario = Scenario::by_name("paper-closed").unwrap();
+    let vehicle = Vehicle::default_r50().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("meta.mcap");
+    write_capture(&scenario, &vehicle, 7, 1.0, &path).unwrap();
+    let capture = read_capture(&path).unwrap();
+    let (_, entries) = capture
+        .metadata
+        .iter()
+        .find(|(name, _)| name == "heliwind.sim")
+        .unwrap();
+    assert_eq!(entries["seed"], "7");
+    let parameters: serde_json::Value = serde_json::from_str(&entries["parameters"]).unwrap();
+    assert_eq!(parameters["name"], "paper-closed");
+    assert_eq!(
+        parameters["wind"]["speed_mps"].as_f64(),
+        Some(scenario.wind.speed_mps)
+    );
+    assert_eq!(parameters["truth"]["mass_ratio"].as_f64(), Some(1.2));
+    assert_eq!(
+        parameters["rates"]["imu_hz"].as_f64(),
+        Some(scenario.rates.imu_hz)
+    );
+}
