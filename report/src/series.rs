@@ -64,7 +64,16 @@ impl<const N: usize> Moments<N> {
 }
 
 /// Sampling statistics of a series, for the summary.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    schemars::JsonSchema,
+)]
 pub struct SeriesInfo {
     /// Samples kept.
     pub samples: usize,

@@ -350,7 +350,9 @@ pub fn pick_nperseg(
 }
 
 /// What ended the tracked band.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum BandLimit {
     /// The coherence fell below 0.5.

@@ -6,6 +6,7 @@
 //! *estimate − reference*; direction errors are wrapped to [−180°, 180°).
 
 use heliwind_shared::topics;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::series::SeriesInfo;
@@ -13,6 +14,20 @@ use crate::spectral::{BandLimit, Bandwidth};
 
 /// Schema tag of `summary.json`.
 pub const SUMMARY_SCHEMA: &str = "heliwind.report.v1";
+
+/// Where the JSON Schema of `summary.json` is published, from the project root.
+pub const SUMMARY_SCHEMA_FILE: &str = "docs/schemas/heliwind.report.v1.json";
+
+/// The JSON Schema (draft 2020-12) of `summary.json`, generated from [`Summary`]: what
+/// [`SUMMARY_SCHEMA_FILE`] holds.
+pub fn summary_schema() -> serde_json::Value {
+    let mut schema =
+        serde_json::to_value(schemars::schema_for!(Summary)).unwrap_or(serde_json::Value::Null);
+    if let Some(object) = schema.as_object_mut() {
+        object.insert("title".into(), SUMMARY_SCHEMA.into());
+    }
+    schema
+}
 
 /// The paper's sustained-wind result (60 s moving average, closed-loop hover test): RMS errors.
 pub const PAPER_RMS_KT_DEG: (f64, f64) = (0.3, 4.2);
@@ -22,7 +37,7 @@ pub const PAPER_MAX_KT_DEG: (f64, f64) = (0.6, 8.3);
 pub const PAPER_BANDWIDTH_RADPS: (f64, f64) = (2.0, 10.0);
 
 /// Which reference a report compares against.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ReferenceKind {
     /// `/truth/wind` `wind_ned_mps`: the simulator's wind at the CG.
@@ -50,7 +65,7 @@ impl ReferenceKind {
 }
 
 /// Error statistics of one quantity over the evaluated points.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ErrorStats {
     /// Mean (signed) error.
     pub mean: f64,
@@ -89,7 +104,7 @@ impl ErrorStats {
 }
 
 /// A sustained (moving-average) wind at one instant, meteorological form.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SustainedWind {
     /// The instant (end of the trailing window), s.
     pub t_s: f64,
@@ -108,7 +123,7 @@ pub struct SustainedWind {
 }
 
 /// Sustained-wind accuracy for one averaging window (the paper's Fig. 15 for 60 s).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SustainedAccuracy {
     /// Length of the trailing moving-average window, s.
     pub window_s: f64,
@@ -145,7 +160,7 @@ pub struct SustainedAccuracy {
 
 /// The estimated lag of the estimate behind the reference (cross-correlation of the along-wind
 /// component): `estimate(t) ≈ reference(t − lag_s)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LagEstimate {
     /// The lag, s (positive: the estimate lags, as behind an upwind anemometer).
     pub lag_s: f64,
@@ -161,7 +176,7 @@ pub struct LagEstimate {
 }
 
 /// The reference a report compares against.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ReferenceInfo {
     /// Truth or anemometer.
     pub kind: ReferenceKind,
@@ -174,7 +189,7 @@ pub struct ReferenceInfo {
 }
 
 /// The estimate's topic and time span.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LogInfo {
     /// `t_ns` of the report's time zero, ns.
     pub start_ns: u64,
@@ -187,7 +202,7 @@ pub struct LogInfo {
 }
 
 /// Instantaneous (unaveraged) errors on the analysis grid, per axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct InstantAccuracy {
     /// Rate of the analysis grid, Hz.
     pub grid_hz: f64,
@@ -206,7 +221,7 @@ pub struct InstantAccuracy {
 }
 
 /// One value of a frequency response.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ResponsePoint {
     /// Frequency, rad/s.
     pub radps: f64,
@@ -219,7 +234,7 @@ pub struct ResponsePoint {
 }
 
 /// The frequency-domain comparison of one axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct AxisSpectrum {
     /// `ned` or `body`.
     pub frame: String,
@@ -245,7 +260,7 @@ impl AxisSpectrum {
 }
 
 /// The frequency-domain comparison (the paper's Figs. 5, 6, 13, 14).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SpectraSummary {
     /// Whether spectra could be computed.
     pub evaluated: bool,
@@ -268,7 +283,7 @@ pub struct SpectraSummary {
 }
 
 /// Moving σ of the turbulence on one axis (the paper's Fig. 16).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TurbulenceAxis {
     /// `body`, `ned` or `wind` (along W0, across it, vertical).
     pub frame: String,
@@ -289,7 +304,7 @@ pub struct TurbulenceAxis {
 }
 
 /// Turbulence statistics.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TurbulenceSummary {
     /// Whether they could be computed.
     pub evaluated: bool,
@@ -310,7 +325,7 @@ pub struct TurbulenceSummary {
 }
 
 /// Share of filter steps with each status bit set.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct StatusShares {
     /// Bit 1: converged.
     pub converged: f64,
@@ -327,7 +342,7 @@ pub struct StatusShares {
 }
 
 /// The filter's own health from `/estimate/wind`: NIS and status bits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct FilterSummary {
     /// Filter steps in the log.
     pub steps: usize,
@@ -355,7 +370,7 @@ pub struct FilterSummary {
 }
 
 /// wind-stats' published `/wind/report` against the report's own moving average of the estimate.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WindReportCheck {
     /// Window of the compared reports, s.
     pub window_s: f64,
@@ -368,7 +383,7 @@ pub struct WindReportCheck {
 }
 
 /// Everything a report found.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Summary {
     /// [`SUMMARY_SCHEMA`].
     pub schema: String,
@@ -405,7 +420,7 @@ pub struct Summary {
 }
 
 /// A log's provenance, from the MCAP metadata records heliwind writes into every log.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct Provenance {
     /// heliwind's version.
     pub version: Option<String>,

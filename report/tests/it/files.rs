@@ -154,3 +154,24 @@ fn run_vibe_on_a_quiet_capture_writes_no_notch_config() {
     assert!(out.join("vibe_spectra.png").is_file());
     assert!(s.headline().iter().any(|l| l.contains("no notch")));
 }
+
+#[test]
+fn the_published_summary_schema_is_the_one_the_code_generates() {
+    use heliwind_report::summary::{SUMMARY_SCHEMA_FILE, summary_schema};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(SUMMARY_SCHEMA_FILE);
+    let generated = serde_json::to_string_pretty(&summary_schema()).unwrap() + "\n";
+    if std::env::var_os("UPDATE_SCHEMAS").is_some() {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, &generated).unwrap();
+        return;
+    }
+    let published = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}; UPDATE_SCHEMAS=1 writes it", path.display()));
+    assert!(
+        published == generated,
+        "{SUMMARY_SCHEMA_FILE} is not what Summary generates: UPDATE_SCHEMAS=1 rewrites it"
+    );
+    assert!(generated.contains("\"schema\"") && generated.contains("\"sustained\""));
+}

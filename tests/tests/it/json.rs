@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use heliwind_tests::{bin, project_root, replay_max_args, run_bounded};
+use heliwind_tests::{bin, project_root, python, replay_max_args, run_bounded};
 
 fn json_of(stdout: &str) -> serde_json::Value {
     serde_json::from_str(stdout.trim())
@@ -94,6 +94,21 @@ fn replay_report_and_vibe_print_one_json_document_with_what_their_files_hold() {
         json_of(&ran.stdout),
         file_json(&report_dir.join("summary.json"))
     );
+    // The summary validates against its published schema, in an independent validator.
+    let checked = run_bounded(
+        &python(),
+        &[
+            project_root()
+                .join("tests/data/validate_json.py")
+                .as_os_str(),
+            project_root()
+                .join(heliwind_report::summary::SUMMARY_SCHEMA_FILE)
+                .as_os_str(),
+            report_dir.join("summary.json").as_os_str(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(checked.code, Some(0), "{}", checked.output());
 
     let vibe_dir = dir.path().join("vibe");
     let ran = run_bounded(
