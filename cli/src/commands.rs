@@ -40,6 +40,10 @@ pub struct ReplayArgs {
     /// Replay as fast as the pipeline goes, with nothing dropped (paced by acknowledgement).
     #[arg(long)]
     pub max: bool,
+    /// MCAP `log_time` of the log: `vehicle` (= `t_ns`, the contract's) or `utc` (the
+    /// realtime clock, for viewers that show the date; `t_ns` stays the vehicle clock).
+    #[arg(long, value_parser = ["vehicle", "utc"], default_value = "vehicle")]
+    pub log_time: String,
     /// Print the summary as one JSON document on stdout instead of the lines for people (logs
     /// and errors stay on stderr).
     #[arg(long)]
@@ -112,6 +116,10 @@ pub struct RunArgs {
     /// Where the logger writes.
     #[arg(long, default_value = "heliwind-log.mcap")]
     pub out: PathBuf,
+    /// MCAP `log_time` of the log: `vehicle` (= `t_ns`, the contract's) or `utc` (the
+    /// realtime clock, for viewers that show the date; `t_ns` stays the vehicle clock).
+    #[arg(long, value_parser = ["vehicle", "utc"], default_value = "vehicle")]
+    pub log_time: String,
     /// Vehicle-model file (built-in R-50 when absent).
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
@@ -204,6 +212,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
         out: log.clone(),
         pacing: Pacing::Max,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        log_time: "vehicle".into(),
     };
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
@@ -251,6 +260,7 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             None => Pacing::Rate(1.0),
         },
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        log_time: a.log_time,
     };
     let outcome = pipeline::replay(&plan)?;
     if a.json {
@@ -356,6 +366,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         ardupilot_wind: a.ardupilot_wind,
         out: a.out,
         vehicle: a.vehicle,
+        log_time: a.log_time,
     })
 }
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {

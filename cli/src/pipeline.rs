@@ -48,6 +48,8 @@ pub struct ReplayPlan {
     pub pacing: Pacing,
     /// Show a progress bar and the live wind report.
     pub progress: bool,
+    /// The logger's `--log-time` (`vehicle` or `utc`).
+    pub log_time: String,
 }
 
 /// CPU time and peak memory of one service process.
@@ -272,16 +274,17 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
     let mut capture = read_capture(&plan.capture)?;
     capture.require_raw_inputs(&plan.capture.display().to_string())?;
+    // On the vehicle clock: a log written with `--log-time utc` replays as well.
     let first_t = capture
         .records
         .iter()
-        .map(|r| r.log_time)
+        .map(|r| r.message.t_ns())
         .min()
         .unwrap_or(0);
     let last_t = capture
         .records
         .iter()
-        .map(|r| r.log_time)
+        .map(|r| r.message.t_ns())
         .max()
         .unwrap_or(0);
     let capture_metadata = std::mem::take(&mut capture.metadata);
@@ -334,6 +337,8 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
                 "--overwrite".into(),
                 "--metadata".into(),
                 metadata_path.display().to_string(),
+                "--log-time".into(),
+                plan.log_time.clone(),
             ]);
         }
         if service == "estimator" {
@@ -765,6 +770,8 @@ pub struct LivePlan {
     pub out: PathBuf,
     /// Vehicle-model file.
     pub vehicle: Option<PathBuf>,
+    /// The logger's `--log-time` (`vehicle` or `utc`).
+    pub log_time: String,
 }
 
 /// `heliwind run`: the live service set under a supervisor that restarts a service that died,
@@ -817,6 +824,8 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                 plan.out.display().to_string(),
                 "--metadata".into(),
                 metadata_path.display().to_string(),
+                "--log-time".into(),
+                plan.log_time.clone(),
             ]),
             "sensor-bridge" if plan.mavlink.is_some() => {
                 a.extend(["--mavlink".into(), plan.mavlink.clone().unwrap_or_default()]);

@@ -195,6 +195,8 @@ pub struct CaptureWriter<W: Write + Seek = BufWriter<File>> {
     file: String,
     channels: BTreeMap<String, (u16, u32)>,
     schemas: BTreeMap<&'static str, u16>,
+    /// Added to `t_ns` to make `log_time` (0: `log_time` = `t_ns`, the contract's).
+    log_time_offset_ns: u64,
 }
 
 impl<W: Write + Seek> core::fmt::Debug for CaptureWriter<W> {
@@ -235,7 +237,14 @@ impl<W: Write + Seek> CaptureWriter<W> {
             file: file.to_owned(),
             channels: BTreeMap::new(),
             schemas: BTreeMap::new(),
+            log_time_offset_ns: 0,
         })
+    }
+
+    /// From now on `log_time` = `t_ns` + `offset_ns` (a log on the UTC axis: the offset is the
+    /// realtime clock minus the vehicle clock); 0, the default, is the contract's `t_ns`.
+    pub fn set_log_time_offset(&mut self, offset_ns: u64) {
+        self.log_time_offset_ns = offset_ns;
     }
 
     /// Writes `msg` on `topic` with `log_time` = `publish_time` = `t_ns` (a capture).
@@ -243,7 +252,8 @@ impl<W: Write + Seek> CaptureWriter<W> {
         self.write_at(topic, msg, msg.t_ns())
     }
 
-    /// Writes `msg` on `topic` with `log_time` = `t_ns` and the given `publish_time` (a log).
+    /// Writes `msg` on `topic` with `log_time` = `t_ns` (plus the offset, if one is set) and
+    /// the given `publish_time` (a log).
     pub fn write_at<T: Message>(
         &mut self,
         topic: &str,
@@ -260,7 +270,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
                 &mcap::records::MessageHeader {
                     channel_id,
                     sequence,
-                    log_time: msg.t_ns(),
+                    log_time: msg.t_ns().saturating_add(self.log_time_offset_ns),
                     publish_time: publish_time_ns,
                 },
                 &json,
@@ -355,7 +365,8 @@ fn write_error(file: &str, e: mcap::McapError) -> CaptureError {
 pub struct Record {
     /// Its topic.
     pub topic: String,
-    /// MCAP `log_time` (= `t_ns`), ns.
+    /// MCAP `log_time`, ns: `t_ns` in a capture; in a log written with `--log-time utc`,
+    /// `t_ns` plus the offset its `heliwind.time` record gives.
     pub log_time: u64,
     /// MCAP `publish_time`, ns.
     pub publish_time: u64,

@@ -1,6 +1,6 @@
 //! heliwind logger: every topic of the pipeline into MCAP, as the contract says (JSON + JSON
-//! Schema, chunked, zstd, summary and indexes, `log_time` = `t_ns`, `publish_time` = when the
-//! logger received the message).
+//! Schema, chunked, zstd, summary and indexes, `log_time` = `t_ns` — or on the realtime clock
+//! with `--log-time utc` — and `publish_time` = when the logger received the message).
 //!
 //! - [`writer`]: the log file(s): chunk flushing on a timer (a crash loses at most the last
 //!   flush interval), rotation by size and by time, and a full disk that stops logging with a

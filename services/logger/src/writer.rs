@@ -35,7 +35,24 @@ pub struct LogPolicy {
     pub rotate_ns: u64,
     /// `fsync` the file after every flush.
     pub fsync_on_flush: bool,
+    /// What `log_time` is.
+    pub log_time: LogTime,
 }
+
+/// What a log's MCAP `log_time` is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogTime {
+    /// The vehicle clock, `t_ns` (the contract's; a log is then a valid capture).
+    #[default]
+    Vehicle,
+    /// UTC: `t_ns` plus the realtime clock's lead over the vehicle clock at the first message
+    /// of each file, which its `heliwind.time` record gives (`origin_ns`). Viewers then show
+    /// the flight's date and real duration; `t_ns` in each message stays the vehicle clock.
+    Utc,
+}
+
+/// The metadata record of a log on the UTC axis.
+pub const TIME_RECORD: &str = "heliwind.time";
 
 /// The policy's options on the logger's command line, in its units (s, MiB, min).
 #[derive(Debug, Clone, Copy, clap::Args)]
@@ -52,6 +69,10 @@ pub struct LogOptions {
     /// fsync after every flush (survives a power cut of the host, costs I/O).
     #[arg(long)]
     pub fsync: bool,
+    /// MCAP `log_time`: `vehicle` (= `t_ns`, the contract's) or `utc` (the realtime clock,
+    /// for viewers that show dates; each file's `heliwind.time` record gives the offset).
+    #[arg(long, value_enum, default_value_t = LogTime::Vehicle)]
+    pub log_time: LogTime,
 }
 
 impl LogOptions {
@@ -63,6 +84,7 @@ impl LogOptions {
             rotate_mib,
             rotate_min,
             fsync,
+            log_time,
         } = *self;
         if !(flush_interval_s.is_finite() && flush_interval_s > 0.0) {
             return Err(BadInput(format!(
@@ -79,6 +101,7 @@ impl LogOptions {
             rotate_bytes: rotate_mib.saturating_mul(1024 * 1024),
             rotate_ns: (rotate_min * 60e9) as u64,
             fsync_on_flush: fsync,
+            log_time,
         })
     }
 }
@@ -105,6 +128,7 @@ impl Default for LogPolicy {
             rotate_bytes: 0,
             rotate_ns: 0,
             fsync_on_flush: false,
+            log_time: LogTime::Vehicle,
         }
     }
 }
@@ -133,6 +157,9 @@ pub struct LogWriter {
     counters: LogCounters,
     /// Metadata records every file of the log starts with.
     metadata: Vec<MetadataRecord>,
+    /// `--log-time utc`: the realtime clock minus `t_ns`, fixed at the current file's first
+    /// message.
+    utc_offset_ns: Option<u64>,
 }
 
 impl core::fmt::Debug for LogWriter {
@@ -176,6 +203,7 @@ impl LogWriter {
                 ..LogCounters::default()
             },
             metadata: Vec::new(),
+            utc_offset_ns: None,
         })
     }
 
@@ -214,6 +242,9 @@ impl LogWriter {
         }
         if self.rotation_due(now_ns) {
             self.rotate(now_ns);
+        }
+        if self.policy.log_time == LogTime::Utc && self.utc_offset_ns.is_none() {
+            self.start_utc_axis(message.t_ns());
         }
         let Some(writer) = self.current.as_mut() else {
             self.counters.dropped += 1;
@@ -287,6 +318,27 @@ impl LogWriter {
         &self.current_path
     }
 
+    /// Fixes the current file's UTC offset at its first message (vehicle time `t_ns`) and
+    /// records it.
+    fn start_utc_axis(&mut self, t_ns: u64) {
+        let realtime_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        let offset = realtime_ns.saturating_sub(t_ns);
+        self.utc_offset_ns = Some(offset);
+        let Some(writer) = self.current.as_mut() else {
+            return;
+        };
+        writer.set_log_time_offset(offset);
+        let entries = [
+            ("log_time".to_owned(), "\"utc\"".to_owned()),
+            ("origin_ns".to_owned(), offset.to_string()),
+        ];
+        if let Err(e) = writer.metadata(TIME_RECORD, entries.into_iter().collect()) {
+            self.stop(e);
+        }
+    }
+
     fn rotation_due(&self, now_ns: u64) -> bool {
         (self.policy.rotate_bytes > 0 && self.bytes >= self.policy.rotate_bytes)
             || (self.policy.rotate_ns > 0
@@ -315,6 +367,8 @@ impl LogWriter {
                 self.opened_ns = now_ns;
                 self.bytes = 0;
                 self.counters.files += 1;
+                // The new file gets its own offset and record, at its first message.
+                self.utc_offset_ns = None;
             }
             Err(e) => self.stop(e),
         }
@@ -368,6 +422,42 @@ mod tests {
         assert_eq!(cap.records.len(), 50);
         assert_eq!(cap.records[7].log_time, 70);
         assert_eq!(cap.records[7].publish_time, 1_007);
+    }
+
+    #[test]
+    fn a_utc_log_puts_log_time_on_the_realtime_clock_and_records_the_offset_in_every_file() {
+        let realtime = || {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_nanos() as u64
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.mcap");
+        let policy = LogPolicy {
+            rotate_ns: 1_000,
+            log_time: LogTime::Utc,
+            ..LogPolicy::default()
+        };
+        let before = realtime();
+        let mut w = LogWriter::create(&path, policy, 0).unwrap();
+        for i in 0..20 {
+            w.log("/sensors/imu", &imu(i + 5_000), i * 100);
+        }
+        w.finish().unwrap();
+        let after = realtime();
+        for file in [path.clone(), rotated_path(&path, 1)] {
+            let cap = read_capture(&file).unwrap();
+            let (_, time) = cap.metadata.iter().find(|(n, _)| n == TIME_RECORD).unwrap();
+            assert_eq!(time["log_time"], "\"utc\"");
+            let origin: u64 = time["origin_ns"].parse().unwrap();
+            let first_t = cap.records[0].message.t_ns();
+            assert!((before..=after).contains(&(origin + first_t)), "{file:?}");
+            assert!(!cap.records.is_empty());
+            for r in &cap.records {
+                assert_eq!(r.log_time, r.message.t_ns() + origin);
+            }
+        }
     }
 
     #[test]

@@ -120,9 +120,20 @@ fn load_from(opts: &ReplayOptions, path: &Path, file: &str) -> anyhow::Result<Lo
     let whole = || -> anyhow::Result<Loaded> {
         let capture = read_capture(path)?;
         let stream = source::from_capture(&capture, file, offset, &mut Validator::default())?;
+        // The first message's `t_ns`: its `log_time` where the file keeps the contract (so a
+        // restart, which reads the summary's, keeps the same schedule), else its own.
+        let first_t_ns = capture.records.iter().map(|r| r.message.t_ns()).min();
+        let on_vehicle_clock = capture
+            .records
+            .iter()
+            .all(|r| r.log_time == r.message.t_ns());
         Ok(Loaded {
             stream,
-            origin_ns,
+            origin_ns: follow_clock.and(if on_vehicle_clock {
+                origin_ns
+            } else {
+                first_t_ns
+            }),
             skipped: 0,
             rest: None,
         })
