@@ -113,6 +113,11 @@ pub struct RunArgs {
     /// With `--downlink`: also ArduPilot's `WIND` (168) with each report.
     #[arg(long, requires = "downlink")]
     pub ardupilot_wind: bool,
+    /// Serve the pipeline live to Foxglove (service heliwind-foxglove) on this port of the
+    /// loopback address (8765 when the port is not given): in the Foxglove app, Open
+    /// connection, Foxglove WebSocket, `ws://localhost:PORT`.
+    #[arg(long, num_args = 0..=1, default_missing_value = "8765", value_name = "PORT")]
+    pub live: Option<u16>,
     /// Where the logger writes.
     #[arg(long, default_value = "heliwind-log.mcap")]
     pub out: PathBuf,
@@ -364,6 +369,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         mavlink: a.mavlink,
         downlink: a.downlink,
         ardupilot_wind: a.ardupilot_wind,
+        live: a.live,
         out: a.out,
         vehicle: a.vehicle,
         log_time: a.log_time,

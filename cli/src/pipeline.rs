@@ -766,6 +766,8 @@ pub struct LivePlan {
     pub downlink: Option<String>,
     /// heliwind-downlink also sends ArduPilot's `WIND`.
     pub ardupilot_wind: bool,
+    /// The live view's port (starts heliwind-foxglove).
+    pub live: Option<u16>,
     /// The log.
     pub out: PathBuf,
     /// Vehicle-model file.
@@ -839,6 +841,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
                     a.push("--ardupilot-wind".into());
                 }
             }
+            "foxglove" => a.extend(["--port".into(), plan.live.unwrap_or_default().to_string()]),
             "sensor-bridge" => a.extend([
                 "--capture".into(),
                 plan.capture
@@ -861,6 +864,7 @@ pub fn supervise(plan: &LivePlan) -> anyhow::Result<()> {
         .filter(|name| match *name {
             "sensor-bridge" => plan.capture.is_some() || plan.mavlink.is_some(),
             "downlink" => plan.downlink.is_some(),
+            "foxglove" => plan.live.is_some(),
             _ => true,
         })
         .map(|name| Supervised {

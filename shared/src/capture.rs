@@ -124,6 +124,14 @@ macro_rules! any_message {
                 None
             }
 
+            /// The message as a file holds it ([`Message::to_json`]).
+            ///
+            /// # Errors
+            /// What `serde_json` says (it cannot fail on these types).
+            pub fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+                match self { $(AnyMessage::$variant(m) => m.to_json()),* }
+            }
+
             /// The message's `t_ns`.
             pub fn t_ns(&self) -> u64 {
                 match self { $(AnyMessage::$variant(m) => m.t_ns()),* }

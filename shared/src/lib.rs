@@ -26,5 +26,6 @@ pub mod messages;
 pub mod namespace;
 pub mod pacing;
 pub mod service;
+pub mod taps;
 pub mod topics;
 pub mod vehicle;

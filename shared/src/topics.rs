@@ -33,27 +33,30 @@ use crate::messages::{
 };
 
 /// The services of the pipeline, by their short name (`heliwind-<name>` is the binary); the
-/// last, `downlink`, runs only when the wind goes out to a ground station (`run --downlink`).
-pub const SERVICES: [&str; 6] = [
+/// last two run only when asked: `downlink` when the wind goes out to a ground station
+/// (`run --downlink`), `foxglove` for the live view (`run --live`).
+pub const SERVICES: [&str; 7] = [
     "sensor-bridge",
     "notch-filter",
     "estimator",
     "wind-stats",
     "logger",
     "downlink",
+    "foxglove",
 ];
 
 /// The order a pipeline starts its services in: every consumer before what it consumes from
 /// (so that no first sample finds it missing), the logger first, the source after the
-/// consumers, the downlink last. They stop in the reverse order of the consumers, the logger
-/// last, so that every last health sample is logged.
-pub const START_ORDER: [&str; 6] = [
+/// consumers, the downlink and the live view last. They stop in the reverse order of the
+/// consumers, the logger last, so that every last health sample is logged.
+pub const START_ORDER: [&str; 7] = [
     "logger",
     "wind-stats",
     "estimator",
     "notch-filter",
     "sensor-bridge",
     "downlink",
+    "foxglove",
 ];
 
 /// The services that acknowledge what they processed (a replay paces on them), in start order.
@@ -148,45 +151,47 @@ macro_rules! topics {
 
 topics! {
     /// Raw IMU samples.
-    SENSORS_IMU: Imu = "/sensors/imu", 200.0 Hz, "sensor-bridge" -> ["notch-filter", "logger"], buffer 2048;
+    SENSORS_IMU: Imu = "/sensors/imu", 200.0 Hz, "sensor-bridge" -> ["notch-filter", "logger", "foxglove"], buffer 2048;
     /// Raw INS/GPS solutions.
-    SENSORS_INS: Ins = "/sensors/ins", 50.0 Hz, "sensor-bridge" -> ["estimator", "logger"], buffer 512;
+    SENSORS_INS: Ins = "/sensors/ins", 50.0 Hz, "sensor-bridge" -> ["estimator", "logger", "foxglove"], buffer 512;
     /// Raw Pitot air data.
-    SENSORS_AIR: Air = "/sensors/air", 50.0 Hz, "sensor-bridge" -> ["estimator", "logger"], buffer 512;
+    SENSORS_AIR: Air = "/sensors/air", 50.0 Hz, "sensor-bridge" -> ["estimator", "logger", "foxglove"], buffer 512;
     /// Control signals of the flight control system.
-    FCS_CONTROLS: Controls = "/fcs/controls", 100.0 Hz, "sensor-bridge" -> ["estimator", "logger"], buffer 1024;
+    FCS_CONTROLS: Controls = "/fcs/controls", 100.0 Hz, "sensor-bridge" -> ["estimator", "logger", "foxglove"], buffer 1024;
     /// Measured main-rotor speed (extension).
-    SENSORS_ROTOR: RotorSpeed = "/sensors/rotor", 10.0 Hz, "sensor-bridge" -> ["notch-filter", "logger"], buffer 128;
+    SENSORS_ROTOR: RotorSpeed = "/sensors/rotor", 10.0 Hz, "sensor-bridge" -> ["notch-filter", "logger", "foxglove"], buffer 128;
     /// Ground anemometer reference.
-    REFERENCE_ANEMOMETER: Anemometer = "/reference/anemometer", 32.0 Hz, "sensor-bridge" -> ["logger"], buffer 512;
+    REFERENCE_ANEMOMETER: Anemometer = "/reference/anemometer", 32.0 Hz, "sensor-bridge" -> ["logger", "foxglove"], buffer 512;
     /// Simulator truth wind.
-    TRUTH_WIND: TruthWind = "/truth/wind", 50.0 Hz, "sensor-bridge" -> ["logger"], buffer 512;
+    TRUTH_WIND: TruthWind = "/truth/wind", 50.0 Hz, "sensor-bridge" -> ["logger", "foxglove"], buffer 512;
     /// Simulator truth state.
-    TRUTH_STATE: TruthState = "/truth/state", 50.0 Hz, "sensor-bridge" -> ["logger"], buffer 512;
+    TRUTH_STATE: TruthState = "/truth/state", 50.0 Hz, "sensor-bridge" -> ["logger", "foxglove"], buffer 512;
     /// IMU samples with the rotor vibration removed.
-    FILTERED_IMU: Imu = "/filtered/imu", 200.0 Hz, "notch-filter" -> ["estimator", "logger"], buffer 2048;
+    FILTERED_IMU: Imu = "/filtered/imu", 200.0 Hz, "notch-filter" -> ["estimator", "logger", "foxglove"], buffer 2048;
     /// What the notch filter knows of the vibration lines: searching or located (extension).
-    FILTERED_IMU_STATUS: NotchStatus = "/filtered/imu/status", 1.0 Hz, "notch-filter" -> ["estimator", "logger"], buffer 64;
+    FILTERED_IMU_STATUS: NotchStatus = "/filtered/imu/status", 1.0 Hz, "notch-filter" -> ["estimator", "logger", "foxglove"], buffer 64;
     /// The wind estimate, once per filter step.
-    ESTIMATE_WIND: WindEstimate = "/estimate/wind", 200.0 Hz, "estimator" -> ["wind-stats", "logger", "downlink"], buffer 2048;
+    ESTIMATE_WIND: WindEstimate = "/estimate/wind", 200.0 Hz, "estimator" -> ["wind-stats", "logger", "downlink", "foxglove"], buffer 2048;
     /// The estimator's full state.
-    ESTIMATE_STATE: EstimatorState = "/estimate/state", 200.0 Hz, "estimator" -> ["logger"], buffer 2048;
+    ESTIMATE_STATE: EstimatorState = "/estimate/state", 200.0 Hz, "estimator" -> ["logger", "foxglove"], buffer 2048;
     /// Sustained wind and turbulence over the primary window.
-    WIND_REPORT: WindReport = "/wind/report", 1.0 Hz, "wind-stats" -> ["logger", "downlink"], buffer 64;
+    WIND_REPORT: WindReport = "/wind/report", 1.0 Hz, "wind-stats" -> ["logger", "downlink", "foxglove"], buffer 64;
     /// Reports of every configured window (extension).
-    WIND_REPORT_WINDOWS: WindReport = "/wind/report/windows", 4.0 Hz, "wind-stats" -> ["logger"], buffer 256;
+    WIND_REPORT_WINDOWS: WindReport = "/wind/report/windows", 4.0 Hz, "wind-stats" -> ["logger", "foxglove"], buffer 256;
     /// Health of sensor-bridge.
-    HEALTH_SENSOR_BRIDGE: Health = "/health/sensor-bridge", 1.0 Hz, "sensor-bridge" -> ["logger"], buffer 64;
+    HEALTH_SENSOR_BRIDGE: Health = "/health/sensor-bridge", 1.0 Hz, "sensor-bridge" -> ["logger", "foxglove"], buffer 64;
     /// Health of notch-filter.
-    HEALTH_NOTCH_FILTER: Health = "/health/notch-filter", 1.0 Hz, "notch-filter" -> ["logger"], buffer 64;
+    HEALTH_NOTCH_FILTER: Health = "/health/notch-filter", 1.0 Hz, "notch-filter" -> ["logger", "foxglove"], buffer 64;
     /// Health of the estimator.
-    HEALTH_ESTIMATOR: Health = "/health/estimator", 1.0 Hz, "estimator" -> ["logger"], buffer 64;
+    HEALTH_ESTIMATOR: Health = "/health/estimator", 1.0 Hz, "estimator" -> ["logger", "foxglove"], buffer 64;
     /// Health of wind-stats.
-    HEALTH_WIND_STATS: Health = "/health/wind-stats", 1.0 Hz, "wind-stats" -> ["logger"], buffer 64;
+    HEALTH_WIND_STATS: Health = "/health/wind-stats", 1.0 Hz, "wind-stats" -> ["logger", "foxglove"], buffer 64;
     /// Health of the logger.
-    HEALTH_LOGGER: Health = "/health/logger", 1.0 Hz, "logger" -> ["logger"], buffer 64;
+    HEALTH_LOGGER: Health = "/health/logger", 1.0 Hz, "logger" -> ["logger", "foxglove"], buffer 64;
     /// heliwind-downlink's health.
-    HEALTH_DOWNLINK: Health = "/health/downlink", 1.0 Hz, "downlink" -> ["logger"], buffer 64;
+    HEALTH_DOWNLINK: Health = "/health/downlink", 1.0 Hz, "downlink" -> ["logger", "foxglove"], buffer 64;
+    /// heliwind-foxglove's health (extension).
+    HEALTH_FOXGLOVE: Health = "/health/foxglove", 1.0 Hz, "foxglove" -> ["logger", "foxglove"], buffer 64;
     /// How far sensor-bridge has published everything: the time just before its next sample
     /// (extension; see [`crate::pacing`]).
     PIPELINE_WATERMARK: Progress = "/pipeline/watermark", 200.0 Hz, "sensor-bridge" -> ["notch-filter", "estimator", "logger"], buffer 2048;
@@ -220,6 +225,7 @@ pub fn health_topic(service: &str) -> Option<Topic<Health>> {
         "wind-stats" => Some(HEALTH_WIND_STATS),
         "logger" => Some(HEALTH_LOGGER),
         "downlink" => Some(HEALTH_DOWNLINK),
+        "foxglove" => Some(HEALTH_FOXGLOVE),
         _ => None,
     }
 }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Parser;
 use heliwind_logger::recover::recover_into;
-use heliwind_logger::taps::Taps;
+use heliwind_logger::taps::{Taps, drain_into};
 use heliwind_logger::writer::{LogOptions, LogWriter, read_metadata};
 use heliwind_shared::cli::ServiceArgs;
 use heliwind_shared::ipc::mono_ns;
@@ -59,7 +59,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
 
     let mut received = 0;
     service.run(taps.listeners().into_iter().map(Some), |pass| {
-        let drained = taps.drain(&mut log)?;
+        let drained = drain_into(&taps, &mut log)?;
         received += drained.messages;
         if let Some(e) = drained.last_estimate {
             pass.processed(e.t_ns, e.ingest_ns);
@@ -72,7 +72,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         Ok(())
     })?;
     // Stopping: take what is still queued, then close the file properly.
-    taps.drain(&mut log)?;
+    drain_into(&taps, &mut log)?;
     let file = log.current_path().display().to_string();
     log.finish().with_context(|| format!("finishing {file}"))?;
     Ok(())

@@ -44,18 +44,20 @@ fn heliwind_deps(dir: &Path, table: &str) -> (String, Vec<String>) {
 #[test]
 fn every_crate_depends_only_on_what_the_architecture_allows() {
     let members = members();
-    assert_eq!(members.len(), 12, "{members:?}");
+    assert_eq!(members.len(), 13, "{members:?}");
     for dir in &members {
         let (name, deps) = heliwind_deps(dir, "dependencies");
         let allowed: &[&str] = match name.as_str() {
             "heliwind-shared" => &[],
-            // The six service libraries, sim and report: shared only. Services talk over topics.
+            // The seven service libraries, sim and report: shared only. Services talk over
+            // topics.
             "heliwind-sensor-bridge"
             | "heliwind-notch-filter"
             | "heliwind-estimator"
             | "heliwind-wind-stats"
             | "heliwind-logger"
             | "heliwind-downlink"
+            | "heliwind-foxglove"
             | "heliwind-sim"
             | "heliwind-report" => &["heliwind-shared"],
             "heliwind-tests" => &["heliwind-shared", "heliwind-sim"],

@@ -14,6 +14,7 @@ mod inputs;
 mod ipc;
 mod json;
 mod lifecycle;
+mod live;
 mod log_time;
 mod mavlink;
 mod no_rotor;

@@ -160,8 +160,12 @@ fn fly(dir: &Path, tag: &str, peer_args: &[&str], downlink: Downlink) -> Live {
         ],
     )
     .unwrap();
-    // Every service, the downlink included.
-    wait_for_health(&ns, &topics::SERVICES);
+    // Every service it runs, the downlink included (not the live view).
+    let running: Vec<&str> = topics::SERVICES
+        .into_iter()
+        .filter(|s| *s != "foxglove")
+        .collect();
+    wait_for_health(&ns, &running);
     let mut autopilot: Vec<String> = vec![
         peer().display().to_string(),
         "autopilot".into(),

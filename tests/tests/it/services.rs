@@ -1,4 +1,4 @@
-//! Each of the six service binaries alone: it starts, opens its ports, publishes
+//! Each of the seven service binaries alone: it starts, opens its ports, publishes
 //! `/health/<service>` at 1 Hz and exits 0 within a second of SIGTERM.
 
 use std::time::{Duration, Instant};
@@ -39,6 +39,8 @@ fn every_service_publishes_health_at_1_hz_and_stops_cleanly_on_sigterm() {
             "logger" => args.extend(["--out".to_string(), log.display().to_string()]),
             // A ground station port that nobody listens on: the downlink runs all the same.
             "downlink" => args.extend(["--to".to_string(), "udpout:127.0.0.1:9".into()]),
+            // Any free port: tests run side by side.
+            "foxglove" => args.extend(["--port".to_string(), "0".into()]),
             _ => {}
         }
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
