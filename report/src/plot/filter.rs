@@ -36,55 +36,78 @@ pub(super) fn filter(path: &Path, c: &Curves) -> PlotResult {
         (0.0, (1.2 * p99).max(2.0)),
         nis,
     )?;
-    // Row i spans i ± 0.4: its baseline is "never set", its top "set on every step".
-    let mut lines = Vec::new();
-    for (i, series) in f.status.iter().enumerate() {
-        let row = i as f64;
-        let ys: Vec<f64> = series.iter().map(|v| row - 0.4 + 0.8 * v).collect();
-        lines.push(horizontal(x, row - 0.4, RGBColor(215, 215, 215)));
-        lines.push(horizontal(x, row + 0.4, RGBColor(235, 235, 235)));
-        lines.push(
-            Line::new(
-                &f.t_s,
-                &ys,
-                if i % 2 == 0 { ESTIMATE } else { REFERENCE },
-                None,
-            )
-            .width(2),
-        );
-    }
+    // One strip per bit, a cell per bin, shaded by the share of the bin's steps that set it:
+    // white never, full colour on every step, grey where the bin has no step.
+    let rows = f.status.len();
     let mut chart = ChartBuilder::on(&bottom)
         .caption(
-            "status bits: share of steps per bin (row bottom 0, top 1)",
+            "status bits: share of the steps of each 1 s bin that set the bit (white never, dark always)",
             (FONT, 15),
         )
         .margin(6)
         .x_label_area_size(34)
-        .y_label_area_size(110)
-        .build_cartesian_2d(x.0..x.1, -0.6..5.6)?;
+        .y_label_area_size(150)
+        .build_cartesian_2d(x.0..x.1, -0.5..(rows as f64 - 0.5))?;
+    let overall: Vec<f64> = f
+        .status
+        .iter()
+        .map(|series| {
+            let set: Vec<f64> = series.iter().copied().filter(|v| v.is_finite()).collect();
+            set.iter().sum::<f64>() / set.len().max(1) as f64
+        })
+        .collect();
     let label = |y: &f64| {
         // A label sits at each integer row; round to find it.
         let i = y.round();
-        if (y - i).abs() < 1e-6 && (0.0..6.0).contains(&i) {
-            STATUS_NAMES
-                .get(i as usize)
-                .copied()
-                .unwrap_or("")
-                .to_owned()
-        } else {
-            String::new()
+        match (STATUS_NAMES.get(i as usize), overall.get(i as usize)) {
+            (Some(name), Some(share)) if (y - i).abs() < 1e-6 && i >= 0.0 => {
+                format!("{name} {:.0} %", 100.0 * share)
+            }
+            _ => String::new(),
         }
     };
     chart
         .configure_mesh()
         .x_desc("time (s)")
-        .y_labels(6)
+        .y_labels(rows)
         .y_label_formatter(&label)
         .label_style((FONT, 11))
         .axis_desc_style((FONT, 12))
         .light_line_style(RGBColor(240, 240, 240))
         .draw()?;
-    draw_lines(&mut chart, lines)?;
+    let shade = |share: f64| -> RGBColor {
+        if !share.is_finite() {
+            return RGBColor(225, 225, 225);
+        }
+        // The share is a fraction of steps; the colour scale stops at its ends.
+        let v = share.clamp(0.0, 1.0);
+        let blend = |c: u8| (255.0 - (255.0 - f64::from(c)) * v).round() as u8;
+        RGBColor(blend(ESTIMATE.0), blend(ESTIMATE.1), blend(ESTIMATE.2))
+    };
+    let bin = f
+        .t_s
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    let bin = if bin.is_finite() && bin > 0.0 {
+        bin
+    } else {
+        1.0
+    };
+    for (i, series) in f.status.iter().enumerate() {
+        let row = i as f64;
+        chart.draw_series(f.t_s.iter().zip(series).map(|(&t, &share)| {
+            Rectangle::new(
+                [(t - bin / 2.0, row - 0.4), (t + bin / 2.0, row + 0.4)],
+                shade(share).filled(),
+            )
+        }))?;
+        // The strip's outline, so that a bit never set still shows its row.
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x.0, row - 0.4), (x.1, row + 0.4)],
+            RGBColor(190, 190, 190).stroke_width(1),
+        )))?;
+    }
     root.present()?;
     Ok(())
 }

@@ -87,9 +87,28 @@ impl Line {
         }
     }
 
+    /// A reference (truth, anemometer): wide and light, so that an estimate drawn over it
+    /// leaves it visible on both sides where the two agree.
+    fn reference(xs: &[f64], ys: &[f64], label: Option<&str>) -> Self {
+        Self {
+            style: REFERENCE.mix(0.5).stroke_width(3),
+            ..Line::new(xs, ys, REFERENCE, label)
+        }
+    }
+
     fn width(mut self, w: u32) -> Self {
         self.style = self.style.stroke_width(w);
         self
+    }
+}
+
+/// A reference level the reader judges the curve by (±3 dB, γ² = 0.5): dark and wide, and
+/// named in the legend when `label` is given.
+fn guide(x: (f64, f64), y: f64, label: Option<&str>) -> Line {
+    Line {
+        points: vec![(x.0, y), (x.1, y)],
+        style: RGBColor(60, 60, 60).stroke_width(2),
+        label: label.map(str::to_owned),
     }
 }
 
@@ -173,7 +192,13 @@ fn y_range(lines: &[Line], fallback: (f64, f64)) -> (f64, f64) {
     } else {
         0.5f64.max(0.1 * hi.abs())
     };
-    (lo - pad, hi + pad)
+    // The legend sits in the upper right: room above the data for it.
+    let legend = if lines.iter().any(|l| l.label.is_some()) {
+        0.35 * span.max(pad)
+    } else {
+        0.0
+    };
+    (lo - pad, hi + pad + legend)
 }
 
 fn x_range(xs: &[f64]) -> (f64, f64) {

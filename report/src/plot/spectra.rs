@@ -41,7 +41,7 @@ pub(super) fn spectra(
         let mut lines = Vec::new();
         if let Some(r) = &axis.reference_psd {
             let (fx, y) = positive_x(f, &db(r));
-            lines.push(Line::new(&fx, &y, REFERENCE, reference));
+            lines.push(Line::reference(&fx, &y, reference));
         }
         let (fx, y) = positive_x(f, &db(&axis.estimate_psd));
         lines.push(Line::new(&fx, &y, ESTIMATE, Some("estimate")));
@@ -65,8 +65,8 @@ pub(super) fn spectra(
         let bw = axis.bandwidth_radps;
         let (fx, ry) = positive_x(f, ratio);
         let mut lines = vec![
-            horizontal(x, 3.0, GUIDE),
-            horizontal(x, -3.0, GUIDE),
+            guide(x, 3.0, Some("±3 dB")),
+            guide(x, -3.0, None),
             horizontal(x, 0.0, RGBColor(200, 200, 200)),
             Line::new(&fx, &ry, THIRD, None).width(2),
         ];
@@ -91,7 +91,7 @@ pub(super) fn spectra(
         }
         let (fx, cy) = positive_x(f, coh);
         let mut lines = vec![
-            horizontal(x, 0.5, GUIDE),
+            guide(x, 0.5, Some("γ² = 0.5")),
             Line::new(&fx, &cy, THIRD, None).width(2),
         ];
         if let Some(b) = bw {

@@ -20,7 +20,7 @@ pub(super) fn turbulence(
         for i in 0..3 {
             let mut lines = Vec::new();
             if let Some(r) = t.reference.as_ref().and_then(|r| r.get(*f)) {
-                lines.push(Line::new(&t.t_s, &r[i], REFERENCE, reference));
+                lines.push(Line::reference(&t.t_s, &r[i], reference));
             }
             lines.push(Line::new(&t.t_s, &est[i], ESTIMATE, Some("estimate")));
             let y = y_range(&lines, (0.0, 1.0));

@@ -18,12 +18,7 @@ pub(super) fn wind_time(path: &Path, c: &Curves) -> PlotResult {
     {
         let mut lines = Vec::new();
         if let Some(r) = &c.reference_ned {
-            lines.push(Line::new(
-                &c.t_s,
-                &r[i],
-                REFERENCE,
-                c.reference_name.as_deref(),
-            ));
+            lines.push(Line::reference(&c.t_s, &r[i], c.reference_name.as_deref()));
         }
         lines.push(Line::new(
             &c.t_s,
@@ -83,7 +78,7 @@ pub(super) fn sustained(
     let x = x_range(&s.t_s);
     let mut speed = Vec::new();
     if let Some(r) = &s.reference_speed_kt {
-        speed.push(Line::new(&s.t_s, r, REFERENCE, reference).width(2));
+        speed.push(Line::reference(&s.t_s, r, reference));
     }
     speed.push(Line::new(&s.t_s, &s.estimate_speed_kt, ESTIMATE, Some("estimate")).width(2));
     let y = y_range(&speed, (0.0, 10.0));
@@ -99,7 +94,7 @@ pub(super) fn sustained(
             let turns = ((me - mr) / 360.0).round() * 360.0;
             rd.iter_mut().for_each(|v| *v += turns);
         }
-        dir.push(Line::new(&s.t_s, &rd, REFERENCE, reference).width(2));
+        dir.push(Line::reference(&s.t_s, &rd, reference));
     }
     dir.push(Line::new(&s.t_s, &est_dir, ESTIMATE, Some("estimate")).width(2));
     let y = y_range(&dir, (0.0, 360.0));
