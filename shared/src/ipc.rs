@@ -180,6 +180,14 @@ pub mod signals {
     }
 }
 
+/// The host's realtime clock (UTC), ns since the Unix epoch: for a log on the UTC axis and the
+/// live view's `log_time`; 0 before 1970.
+pub fn realtime_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
 /// Host `CLOCK_MONOTONIC` in nanoseconds: the clock of `ingest_ns`, shared by every process.
 pub fn mono_ns() -> u64 {
     let mut ts = libc::timespec {

@@ -93,13 +93,6 @@ impl LiveView {
     }
 }
 
-/// The realtime clock, ns since the Unix epoch (the live view's `log_time`).
-pub fn realtime_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
 /// The shipped Foxglove layout (wind, sustained wind, turbulence, health), from the project root.
 pub const LAYOUT_FILE: &str = "docs/foxglove-layout.json";
 

@@ -4,8 +4,9 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Parser;
-use heliwind_foxglove::{DEFAULT_PORT, LiveView, realtime_ns};
+use heliwind_foxglove::{DEFAULT_PORT, LiveView};
 use heliwind_shared::cli::ServiceArgs;
+use heliwind_shared::ipc::realtime_ns;
 use heliwind_shared::service::{self, Service};
 use heliwind_shared::taps::Taps;
 

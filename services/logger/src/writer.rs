@@ -321,10 +321,7 @@ impl LogWriter {
     /// Fixes the current file's UTC offset at its first message (vehicle time `t_ns`) and
     /// records it.
     fn start_utc_axis(&mut self, t_ns: u64) {
-        let realtime_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
-        let offset = realtime_ns.saturating_sub(t_ns);
+        let offset = heliwind_shared::ipc::realtime_ns().saturating_sub(t_ns);
         self.utc_offset_ns = Some(offset);
         let Some(writer) = self.current.as_mut() else {
             return;
