@@ -22,7 +22,8 @@ while [ $# -gt 0 ]; do
   esac
 done
 
-services=(sensor-bridge notch-filter estimator wind-stats logger downlink)
+# The binaries; heliwind-foxglove (the live view, `heliwind run --live`) has no unit.
+services=(sensor-bridge notch-filter estimator wind-stats logger downlink foxglove)
 bin="$destdir/usr/bin"
 units="$destdir/usr/lib/systemd/system"
 etc="$destdir/etc/heliwind"
