@@ -742,6 +742,10 @@ pub fn write_provenance(
         "notch-filter.defaults".into(),
         json(heliwind_notch_filter::config::DEFAULT_CONFIG_TOML.into()),
     );
+    config_entries.insert(
+        "wind-stats.defaults".into(),
+        json(heliwind_wind_stats::config::DEFAULT_CONFIG_TOML.into()),
+    );
     records.insert("heliwind.config", config_entries);
     let path = dir.join("metadata.json");
     std::fs::write(&path, serde_json::to_string(&records)?)

@@ -372,6 +372,7 @@ pub fn newest_build_input(root: &Path, name: &str) -> Option<(std::time::SystemT
             "cli/build.rs",
             "services/estimator/estimator.toml",
             "services/notch-filter/notch.toml",
+            "services/wind-stats/wind-stats.toml",
         ]
         .iter()
         .map(|s| (*s).to_owned())
@@ -384,6 +385,10 @@ pub fn newest_build_input(root: &Path, name: &str) -> Option<(std::time::SystemT
         "heliwind-notch-filter" => vec![
             service("notch-filter"),
             "services/notch-filter/notch.toml".into(),
+        ],
+        "heliwind-wind-stats" => vec![
+            service("wind-stats"),
+            "services/wind-stats/wind-stats.toml".into(),
         ],
         "ipc_probe" => vec!["tests/src".into()],
         other => other

@@ -18,6 +18,10 @@ use serde::Deserialize;
 
 use crate::moving::ring_capacity;
 
+/// The shipped configuration file: every key with its default (a test checks that it loads to
+/// [`WindStatsConfig::default`]); recorded in a log's provenance.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../wind-stats.toml");
+
 /// Longest window accepted, s (one hour).
 pub const MAX_WINDOW_S: f64 = 3600.0;
 /// Most extra windows accepted.

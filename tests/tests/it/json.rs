@@ -71,6 +71,10 @@ fn replay_report_and_vibe_print_one_json_document_with_what_their_files_hold() {
         std::fs::read_to_string(&vehicle).unwrap()
     );
     assert!(value("heliwind.config", "estimator.defaults").is_string());
+    assert_eq!(
+        value("heliwind.config", "wind-stats.defaults"),
+        heliwind_wind_stats::config::DEFAULT_CONFIG_TOML
+    );
     for (_, entries) in &metadata {
         for v in entries.values() {
             serde_json::from_str::<serde_json::Value>(v).unwrap();

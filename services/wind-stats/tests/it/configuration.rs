@@ -9,6 +9,7 @@ fn rejected(toml: &str) -> (Option<String>, String) {
 #[test]
 fn the_shipped_file_is_the_default_configuration() {
     let shipped = include_str!("../../wind-stats.toml");
+    assert_eq!(shipped, heliwind_wind_stats::config::DEFAULT_CONFIG_TOML);
     let c = WindStatsConfig::from_toml_str(shipped, "wind-stats.toml").unwrap();
     assert_eq!(c, WindStatsConfig::default());
     assert_eq!(c.windows_s(), [60.0, 10.0, 120.0, 600.0]);
