@@ -29,9 +29,9 @@ pub(super) fn filter(path: &Path, c: &Curves) -> PlotResult {
         .unwrap_or(2.0);
     panel(
         &top,
+        Scale::Linear,
         "NIS / dof (1 = consistent)",
-        "",
-        "",
+        ("", ""),
         x,
         (0.0, (1.2 * p99).max(2.0)),
         nis,

@@ -255,41 +255,43 @@ where
     Ok(())
 }
 
-/// A linear chart panel.
-fn panel(
-    area: &Area<'_>,
-    title: &str,
-    x_desc: &str,
-    y_desc: &str,
-    x: (f64, f64),
-    y: (f64, f64),
-    lines: Vec<Line>,
-) -> PlotResult {
-    let text = PanelText {
-        caption: 15,
-        y_labels: 56,
-        x_format: None,
-    };
-    chart(area, title, text, (x_desc, y_desc), x.0..x.1, y, lines)
+/// The x axis of a panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Scale {
+    /// Linear (time).
+    Linear,
+    /// Logarithmic (frequency); the panels are narrower, three in a row.
+    Log,
 }
 
-/// A chart panel with a logarithmic x axis (narrower: the spectra stand three in a row).
-fn log_panel(
+/// A chart panel: `lines` over `x` (on `scale`) and `y`, the axes described by `descs`.
+fn panel(
     area: &Area<'_>,
+    scale: Scale,
     title: &str,
-    x_desc: &str,
-    y_desc: &str,
+    descs: (&str, &str),
     x: (f64, f64),
     y: (f64, f64),
     lines: Vec<Line>,
 ) -> PlotResult {
-    let text = PanelText {
-        caption: 14,
-        y_labels: 50,
-        x_format: Some(&|v| format!("{v}")),
-    };
-    let x = (x.0..x.1).log_scale();
-    chart(area, title, text, (x_desc, y_desc), x, y, lines)
+    match scale {
+        Scale::Linear => {
+            let text = PanelText {
+                caption: 15,
+                y_labels: 56,
+                x_format: None,
+            };
+            chart(area, title, text, descs, x.0..x.1, y, lines)
+        }
+        Scale::Log => {
+            let text = PanelText {
+                caption: 14,
+                y_labels: 50,
+                x_format: Some(&|v| format!("{v}")),
+            };
+            chart(area, title, text, descs, (x.0..x.1).log_scale(), y, lines)
+        }
+    }
 }
 
 /// The sizes and the x-label format of a panel.

@@ -50,11 +50,11 @@ pub(super) fn spectra(
         let Some(psd_cell) = cells.get(i * cols) else {
             continue;
         };
-        log_panel(
+        panel(
             psd_cell,
+            Scale::Log,
             &format!("PSD {}", axis.axis),
-            x_desc,
-            "dB (m/s)²/Hz",
+            (x_desc, "dB (m/s)²/Hz"),
             x,
             yr,
             lines,
@@ -79,11 +79,11 @@ pub(super) fn spectra(
             ));
         }
         if let Some(cell) = cells.get(i * cols + 1) {
-            log_panel(
+            panel(
                 cell,
+                Scale::Log,
                 &format!("magnitude ratio {}", axis.axis),
-                x_desc,
-                "dB",
+                (x_desc, "dB"),
                 x,
                 (-20.0, 20.0),
                 lines,
@@ -98,11 +98,11 @@ pub(super) fn spectra(
             lines.push(vertical(b, (0.0, 1.05), REFERENCE, None));
         }
         if let Some(cell) = cells.get(i * cols + 2) {
-            log_panel(
+            panel(
                 cell,
+                Scale::Log,
                 &format!("coherence {}", axis.axis),
-                x_desc,
-                "",
+                (x_desc, ""),
                 x,
                 (0.0, 1.05),
                 lines,

@@ -29,9 +29,9 @@ pub(super) fn turbulence(
             if let Some(cell) = cells.get(i * 2 + col) {
                 panel(
                     cell,
+                    Scale::Linear,
                     &format!("{frame} {}", names[i]),
-                    x_desc,
-                    "σ (m/s)",
+                    (x_desc, "σ (m/s)"),
                     x,
                     y,
                     lines,

@@ -28,7 +28,7 @@ pub(super) fn wind_time(path: &Path, c: &Curves) -> PlotResult {
         ));
         let y = y_range(&lines, (-1.0, 1.0));
         let x_desc = if i == 2 { "time (s)" } else { "" };
-        panel(row, name, x_desc, "m/s", x, y, lines)?;
+        panel(row, Scale::Linear, name, (x_desc, "m/s"), x, y, lines)?;
     }
     root.present()?;
     Ok(())
@@ -83,7 +83,7 @@ pub(super) fn sustained(
     speed.push(Line::new(&s.t_s, &s.estimate_speed_kt, ESTIMATE, Some("estimate")).width(2));
     let y = y_range(&speed, (0.0, 10.0));
     if let Some(row) = rows.first() {
-        panel(row, "speed", "", "kt", x, y, speed)?;
+        panel(row, Scale::Linear, "speed", ("", "kt"), x, y, speed)?;
     }
     let est_dir = unwrap_deg(&s.estimate_direction_deg);
     let mut dir = Vec::new();
@@ -99,7 +99,15 @@ pub(super) fn sustained(
     dir.push(Line::new(&s.t_s, &est_dir, ESTIMATE, Some("estimate")).width(2));
     let y = y_range(&dir, (0.0, 360.0));
     if let Some(row) = rows.get(1) {
-        panel(row, "direction (from)", "time (s)", "deg", x, y, dir)?;
+        panel(
+            row,
+            Scale::Linear,
+            "direction (from)",
+            ("time (s)", "deg"),
+            x,
+            y,
+            dir,
+        )?;
     }
     root.present()?;
     Ok(())
