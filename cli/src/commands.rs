@@ -84,6 +84,9 @@ pub struct ReportArgs {
     /// Reference: truth (simulated) or anemometer; the best available when absent.
     #[arg(long)]
     pub reference: Option<String>,
+    /// The plots' format: `png` (raster, the default) or `svg` (vector; same names, `.svg`).
+    #[arg(long, value_parser = ["png", "svg"], default_value = "png")]
+    pub format: String,
     /// Print the summary as one JSON document on stdout (the content of summary.json) instead of the lines for people (logs
     /// and errors stay on stderr).
     #[arg(long)]
@@ -149,6 +152,9 @@ pub struct VibeArgs {
     /// Output directory for the plot and the notch config.
     #[arg(long, default_value = "vibe")]
     pub out: PathBuf,
+    /// The plot's format: `png` (raster, the default) or `svg` (vector; same name, `.svg`).
+    #[arg(long, value_parser = ["png", "svg"], default_value = "png")]
+    pub format: String,
     /// Print the summary as one JSON document on stdout (the content of vibe.json) instead of the lines for people (logs
     /// and errors stay on stderr).
     #[arg(long)]
@@ -222,9 +228,13 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
     let outcome = pipeline::replay(&plan)?;
     pipeline::print_summary(&plan, &outcome);
     pipeline::require_nothing_lost(&outcome)?;
-    let report =
-        heliwind_report::run_report(&log, &report_dir, heliwind_report::ReferenceChoice::Auto)
-            .with_context(|| format!("reporting on {}", log.display()))?;
+    let report = heliwind_report::run_report(
+        &log,
+        &report_dir,
+        heliwind_report::ReferenceChoice::Auto,
+        heliwind_report::PlotFormat::Png,
+    )
+    .with_context(|| format!("reporting on {}", log.display()))?;
     println!("  accuracy against truth ({}):", report_dir.display());
     for line in report.headline() {
         println!("    {line}");
@@ -336,11 +346,13 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
         None => heliwind_report::ReferenceChoice::Auto,
         Some(r) => r.parse().map_err(BadInput)?,
     };
+    let format = heliwind_report::PlotFormat::parse(&a.format).map_err(BadInput)?;
     let inputs = given(&[("log", Some(&a.log))]);
     refuse_output_over_inputs(&a.out, &inputs)?;
-    refuse_folder_over_inputs(&a.out, &heliwind_report::files::REPORT, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::files::report(format), &inputs)?;
     prepare_output_folder(&a.out)?;
-    let summary = heliwind_report::run_report(&a.log, &a.out, reference).map_err(report_error)?;
+    let summary =
+        heliwind_report::run_report(&a.log, &a.out, reference, format).map_err(report_error)?;
     if a.json {
         println!("{}", serde_json::to_string(&summary.summary)?);
         return Ok(());
@@ -376,15 +388,17 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     })
 }
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
+    let format = heliwind_report::PlotFormat::parse(&a.format).map_err(BadInput)?;
     let inputs = given(&[("capture", Some(&a.capture))]);
     refuse_output_over_inputs(&a.out, &inputs)?;
-    refuse_folder_over_inputs(&a.out, &heliwind_report::files::VIBE, &inputs)?;
+    refuse_folder_over_inputs(&a.out, &heliwind_report::files::vibe(format), &inputs)?;
     prepare_output_folder(&a.out)?;
     let write = |rate_hz: f64, notches: &[(f64, f64)]| {
         heliwind_notch_filter::NotchConfig::recommended_toml(rate_hz, notches)
             .map_err(|e| e.to_string())
     };
-    let summary = heliwind_report::run_vibe(&a.capture, &a.out, &write).map_err(report_error)?;
+    let summary =
+        heliwind_report::run_vibe(&a.capture, &a.out, &write, format).map_err(report_error)?;
     if a.json {
         println!("{}", serde_json::to_string(&summary)?);
         return Ok(());

@@ -27,12 +27,44 @@ pub const NOTCH_TOML: &str = "notch.toml";
 /// The survey's JSON summary.
 pub const VIBE_JSON: &str = "vibe.json";
 
-/// Every file the report may write into its folder (the command refuses a folder where one of
-/// them is its input).
-pub const REPORT: [&str; 10] = [
-    SUMMARY_JSON,
-    REPORT_MD,
-    SPECTRA_JSON,
+/// The image format of the plots. The names above are the PNG ones; an SVG plot has the same
+/// name with `.svg`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlotFormat {
+    /// Raster, 1000×750 at most (the default).
+    #[default]
+    Png,
+    /// Vector: scales to any size, text stays text.
+    Svg,
+}
+
+impl PlotFormat {
+    /// `png` or `svg`.
+    ///
+    /// # Errors
+    /// Any other word, in a message that names the choices.
+    pub fn parse(word: &str) -> Result<Self, String> {
+        match word {
+            "png" => Ok(PlotFormat::Png),
+            "svg" => Ok(PlotFormat::Svg),
+            other => Err(format!("--format {other}: the plots are `png` or `svg`")),
+        }
+    }
+
+    /// The name of the plot `png_name` (one of the `*_PNG` names) in this format.
+    pub fn name(self, png_name: &str) -> String {
+        match self {
+            PlotFormat::Png => png_name.to_owned(),
+            PlotFormat::Svg => {
+                let stem = png_name.strip_suffix(".png").unwrap_or(png_name);
+                format!("{stem}.svg")
+            }
+        }
+    }
+}
+
+/// The report's plots (PNG names).
+const REPORT_PLOTS: [&str; 7] = [
     WIND_TIME_PNG,
     SPECTRA_NED_PNG,
     SPECTRA_BODY_PNG,
@@ -42,5 +74,21 @@ pub const REPORT: [&str; 10] = [
     DIAL_PNG,
 ];
 
-/// Every file the survey may write into its folder.
-pub const VIBE: [&str; 3] = [VIBE_PNG, NOTCH_TOML, VIBE_JSON];
+/// Every file the report may write into its folder with plots in `format` (the command refuses
+/// a folder where one of them is its input).
+pub fn report(format: PlotFormat) -> Vec<String> {
+    [SUMMARY_JSON, REPORT_MD, SPECTRA_JSON]
+        .map(str::to_owned)
+        .into_iter()
+        .chain(REPORT_PLOTS.map(|p| format.name(p)))
+        .collect()
+}
+
+/// Every file the survey may write into its folder with its plot in `format`.
+pub fn vibe(format: PlotFormat) -> Vec<String> {
+    vec![
+        format.name(VIBE_PNG),
+        NOTCH_TOML.to_owned(),
+        VIBE_JSON.to_owned(),
+    ]
+}

@@ -58,6 +58,7 @@ use std::path::{Path, PathBuf};
 
 pub use analysis::{Analysis, Curves, ReferenceChoice, analyse, analyse_with_curves};
 pub use error::{AnalysisError, ReportError};
+pub use files::PlotFormat;
 pub use heliwind_shared::capture::Capture;
 pub use summary::{ReferenceKind, Summary};
 pub use vibe::{VibeSummary, run_vibe, survey};
@@ -104,7 +105,7 @@ pub(crate) fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<
 }
 
 /// Reads `log`, analyses it against `reference` and writes `summary.json`, `report.md`,
-/// `spectra.json` and the plots into `out_dir` (created if needed).
+/// `spectra.json` and the plots, in `format`, into `out_dir` (created if needed).
 ///
 /// # Errors
 /// [`ReportError::Capture`] for an unreadable log, [`ReportError::Analysis`] for a log without
@@ -114,6 +115,7 @@ pub fn run_report(
     log: &Path,
     out_dir: &Path,
     reference: ReferenceChoice,
+    format: files::PlotFormat,
 ) -> Result<ReportSummary, ReportError> {
     let capture = heliwind_shared::capture::read_capture(log)?;
     let mut analysis =
@@ -124,7 +126,7 @@ pub fn run_report(
     create_dir(out_dir)?;
     analysis.summary.file = Some(log.display().to_string());
     analysis.summary.provenance = summary::Provenance::from_metadata(&capture.metadata);
-    let plots = plot::draw_report(&analysis, out_dir)?;
+    let plots = plot::draw_report(&analysis, out_dir, format)?;
     analysis.summary.plots = plots.clone();
     let mut files: Vec<PathBuf> = plots.iter().map(|p| out_dir.join(p)).collect();
 

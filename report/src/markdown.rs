@@ -35,8 +35,10 @@ fn wind(w: Option<SustainedWind>) -> String {
     )
 }
 
-fn image(out: &mut String, s: &Summary, file: &str, alt: &str) {
-    if s.plots.iter().any(|p| p == file) {
+/// The plot `png_name` as drawn (PNG or SVG: the same stem), if it was.
+fn image(out: &mut String, s: &Summary, png_name: &str, alt: &str) {
+    let stem = |name: &str| std::path::Path::new(name).file_stem().map(|s| s.to_owned());
+    if let Some(file) = s.plots.iter().find(|p| stem(p) == stem(png_name)) {
         let _ = writeln!(out, "![{alt}]({file})\n");
     }
 }

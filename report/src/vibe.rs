@@ -716,8 +716,9 @@ pub fn survey_capture(
 /// service.
 pub type NotchWriter<'a> = &'a dyn Fn(f64, &[(f64, f64)]) -> Result<String, String>;
 
-/// Reads `capture`, surveys its raw IMU and writes `vibe_spectra.png`, `vibe.json` and — when a
-/// notch is recommended — `notch.toml` into `out_dir` (created if needed).
+/// Reads `capture`, surveys its raw IMU and writes `vibe_spectra.png` (or `.svg`, by `format`),
+/// `vibe.json` and — when a notch is recommended — `notch.toml` into `out_dir` (created if
+/// needed).
 ///
 /// # Errors
 /// [`ReportError::Capture`] for an unreadable capture, [`ReportError::Analysis`] without
@@ -727,6 +728,7 @@ pub fn run_vibe(
     capture: &Path,
     out_dir: &Path,
     write_notch: NotchWriter<'_>,
+    format: crate::files::PlotFormat,
 ) -> Result<VibeSummary, ReportError> {
     let cap = heliwind_shared::capture::read_capture(capture)?;
     let name = capture.file_name().map_or_else(
@@ -740,9 +742,9 @@ pub fn run_vibe(
         })?;
     summary.file = Some(capture.display().to_string());
     crate::create_dir(out_dir)?;
-    let png = out_dir.join(VIBE_PNG);
-    crate::plot::draw_vibe(&summary, &curves, &png)?;
-    summary.files.push(VIBE_PNG.to_owned());
+    let plot = format.name(VIBE_PNG);
+    crate::plot::draw_vibe(&summary, &curves, &out_dir.join(&plot))?;
+    summary.files.push(plot);
     if let Some(toml) = &summary.notch_toml {
         crate::write_file(&out_dir.join(NOTCH_TOML), toml.as_bytes())?;
         summary.files.push(NOTCH_TOML.to_owned());

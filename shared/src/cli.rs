@@ -178,10 +178,11 @@ fn probe_folder(folder: &Path) -> std::io::Result<()> {
 /// writes into `folder`.
 pub fn refuse_folder_over_inputs(
     folder: &Path,
-    written: &[&str],
+    written: &[impl AsRef<str>],
     inputs: &[(&str, &Path)],
 ) -> Result<(), BadInput> {
     for name in written {
+        let name = name.as_ref();
         let target = folder.join(name);
         if let Some((role, input)) = inputs.iter().find(|(_, p)| same_file(&target, p)) {
             return Err(BadInput(format!(

@@ -3,7 +3,7 @@
 use super::*;
 
 pub(super) fn filter(path: &Path, c: &Curves) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    let root = Backend::create(path, (1000, 600)).into_drawing_area();
     let area = titled(
         &root,
         "Filter health: NIS per degree of freedom and status bits (1 s bins)",

@@ -22,12 +22,14 @@ use crate::summary::SustainedWind;
 use crate::turbulence::FRAMES;
 use crate::vibe::{AXES as IMU_AXES, VibeCurves, VibeSummary};
 
+mod backend;
 mod filter;
 mod spectra;
 mod turbulence;
 mod vibe;
 mod wind;
 
+use backend::Backend;
 use filter::filter;
 use spectra::spectra;
 use turbulence::turbulence;
@@ -46,7 +48,7 @@ const GUIDE: RGBColor = RGBColor(150, 150, 150);
 const MAX_POINTS: usize = 4000;
 
 type PlotResult = Result<(), Box<dyn Error>>;
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+type Area<'a> = DrawingArea<Backend<'a>, Shift>;
 
 /// Registers the embedded font (once).
 fn font_ready() -> Result<(), String> {
@@ -62,7 +64,7 @@ fn font_ready() -> Result<(), String> {
     }
 }
 
-fn draw(path: &Path, f: impl FnOnce(&Path) -> PlotResult) -> Result<(), ReportError> {
+fn draw(path: &Path, f: &dyn Fn(&Path) -> PlotResult) -> Result<(), ReportError> {
     let plot_error = |reason: String| ReportError::Plot {
         file: path.display().to_string(),
         reason,
@@ -222,7 +224,7 @@ fn x_range(xs: &[f64]) -> (f64, f64) {
 }
 
 fn draw_lines<'a, X, Y>(
-    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    chart: &mut ChartContext<'a, Backend<'a>, Cartesian2d<X, Y>>,
     lines: Vec<Line>,
 ) -> PlotResult
 where
@@ -339,37 +341,41 @@ fn titled<'b>(root: &Area<'b>, title: &str) -> Result<Area<'b>, Box<dyn Error>> 
     Ok(root.titled(title, (FONT, 20))?)
 }
 
-/// Draws every plot of the report into `out_dir`; returns the file names.
+/// Draws every plot of the report into `out_dir` in `format`; returns the file names.
 ///
 /// # Errors
-/// [`ReportError::Plot`] naming the PNG that could not be drawn or written.
-pub fn draw_report(analysis: &Analysis, out_dir: &Path) -> Result<Vec<String>, ReportError> {
+/// [`ReportError::Plot`] naming the plot that could not be drawn or written.
+pub fn draw_report(
+    analysis: &Analysis,
+    out_dir: &Path,
+    format: PlotFormat,
+) -> Result<Vec<String>, ReportError> {
     let c = &analysis.curves;
     let mut written = Vec::new();
-    let path = out_dir.join(WIND_TIME_PNG);
-    draw(&path, |p| wind_time(p, c))?;
-    written.push(WIND_TIME_PNG.to_owned());
+    let mut plot = |png_name: &str, f: &dyn Fn(&Path) -> PlotResult| {
+        let name = format.name(png_name);
+        draw(&out_dir.join(&name), f)?;
+        written.push(name);
+        Ok::<_, ReportError>(())
+    };
+    plot(WIND_TIME_PNG, &|p| wind_time(p, c))?;
     for (frame, file) in [("ned", SPECTRA_NED_PNG), ("body", SPECTRA_BODY_PNG)] {
         if let Some(fs) = c.spectra.iter().find(|s| s.frame == frame) {
-            let path = out_dir.join(file);
-            draw(&path, |p| spectra(p, fs, c.reference_name.as_deref()))?;
-            written.push(file.to_owned());
+            plot(file, &|p| spectra(p, fs, c.reference_name.as_deref()))?;
         }
     }
     if let Some(s) = &c.sustained {
-        let path = out_dir.join(SUSTAINED_PNG);
-        draw(&path, |p| sustained(p, s, c.reference_name.as_deref()))?;
-        written.push(SUSTAINED_PNG.to_owned());
+        plot(SUSTAINED_PNG, &|p| {
+            sustained(p, s, c.reference_name.as_deref())
+        })?;
     }
     if let Some(t) = &c.turbulence {
-        let path = out_dir.join(TURBULENCE_PNG);
-        draw(&path, |p| turbulence(p, t, c.reference_name.as_deref()))?;
-        written.push(TURBULENCE_PNG.to_owned());
+        plot(TURBULENCE_PNG, &|p| {
+            turbulence(p, t, c.reference_name.as_deref())
+        })?;
     }
     if !c.filter.t_s.is_empty() {
-        let path = out_dir.join(FILTER_PNG);
-        draw(&path, |p| filter(p, c))?;
-        written.push(FILTER_PNG.to_owned());
+        plot(FILTER_PNG, &|p| filter(p, c))?;
     }
     let primary = analysis.summary.primary();
     if let Some(est) = primary.and_then(|p| p.estimate_final) {
@@ -377,9 +383,7 @@ pub fn draw_report(analysis: &Analysis, out_dir: &Path) -> Result<Vec<String>, R
             .and_then(|p| p.reference_final)
             .zip(c.reference_name.as_deref());
         let window = analysis.summary.primary_window_s;
-        let path = out_dir.join(DIAL_PNG);
-        draw(&path, |p| dial(p, est, reference, window))?;
-        written.push(DIAL_PNG.to_owned());
+        plot(DIAL_PNG, &|p| dial(p, est, reference, window))?;
     }
     Ok(written)
 }
@@ -387,11 +391,11 @@ pub fn draw_report(analysis: &Analysis, out_dir: &Path) -> Result<Vec<String>, R
 /// Draws the survey's spectra with the peaks marked.
 ///
 /// # Errors
-/// [`ReportError::Plot`] naming the PNG.
+/// [`ReportError::Plot`] naming the plot (PNG or SVG, by `path`'s extension).
 pub fn draw_vibe(
     summary: &VibeSummary,
     curves: &VibeCurves,
     path: &Path,
 ) -> Result<(), ReportError> {
-    draw(path, |p| vibe(p, summary, curves))
+    draw(path, &|p| vibe(p, summary, curves))
 }

@@ -16,7 +16,7 @@ pub(super) fn spectra(
     fs: &crate::frequency::FrameSpectra,
     reference: Option<&str>,
 ) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
+    let root = Backend::create(path, (1000, 750)).into_drawing_area();
     let frame_name = if fs.frame == "ned" {
         "NED axes"
     } else {

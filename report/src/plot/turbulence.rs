@@ -7,7 +7,7 @@ pub(super) fn turbulence(
     t: &crate::turbulence::TurbulenceCurves,
     reference: Option<&str>,
 ) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
+    let root = Backend::create(path, (1000, 750)).into_drawing_area();
     let area = titled(&root, "Turbulence: moving σ (60 s) of δW = W − W0")?;
     let cells = area.split_evenly((3, 2));
     let x = x_range(&t.t_s);

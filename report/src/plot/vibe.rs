@@ -3,7 +3,7 @@
 use super::*;
 
 pub(super) fn vibe(path: &Path, summary: &VibeSummary, c: &VibeCurves) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
+    let root = Backend::create(path, (1000, 750)).into_drawing_area();
     let area = titled(
         &root,
         &format!(

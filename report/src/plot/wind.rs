@@ -3,7 +3,7 @@
 use super::*;
 
 pub(super) fn wind_time(path: &Path, c: &Curves) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
+    let root = Backend::create(path, (1000, 750)).into_drawing_area();
     let title = match &c.reference_name {
         Some(r) => format!("Wind components: estimate and {r}"),
         None => "Wind components: estimate (no reference)".to_owned(),
@@ -66,7 +66,7 @@ pub(super) fn sustained(
     s: &crate::accuracy::SustainedCurve,
     reference: Option<&str>,
 ) -> PlotResult {
-    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    let root = Backend::create(path, (1000, 600)).into_drawing_area();
     let area = titled(
         &root,
         &format!(
@@ -150,7 +150,7 @@ pub(super) fn dial(
     reference: Option<(SustainedWind, &str)>,
     window_s: f64,
 ) -> PlotResult {
-    let root = BitMapBackend::new(path, (600, 640)).into_drawing_area();
+    let root = Backend::create(path, (600, 640)).into_drawing_area();
     root.fill(&WHITE)?;
     let centre = (300, 320);
     let radius = 190.0;

@@ -1,6 +1,6 @@
 use std::path::Path;
 
-use heliwind_report::{ReferenceChoice, ReportError, run_report, run_vibe};
+use heliwind_report::{PlotFormat, ReferenceChoice, ReportError, run_report, run_vibe};
 
 /// The notch filter's own loader, as `heliwind vibe` passes it.
 use heliwind_shared::capture::CaptureWriter;
@@ -40,7 +40,7 @@ fn run_report_on_a_written_log_produces_the_summary_the_report_and_the_plots() {
     let log = dir.path().join("flight.mcap");
     write_log(&log, 150.0, true);
     let out = dir.path().join("report");
-    let r = run_report(&log, &out, ReferenceChoice::Auto).unwrap();
+    let r = run_report(&log, &out, ReferenceChoice::Auto, PlotFormat::Png).unwrap();
     for name in ["summary.json", "report.md", "spectra.json"] {
         assert!(out.join(name).is_file(), "{name}");
     }
@@ -81,7 +81,7 @@ fn run_report_without_a_reference_writes_the_estimate_alone() {
     let log = dir.path().join("alone.mcap");
     write_log(&log, 80.0, false);
     let out = dir.path().join("out");
-    let r = run_report(&log, &out, ReferenceChoice::Auto).unwrap();
+    let r = run_report(&log, &out, ReferenceChoice::Auto, PlotFormat::Png).unwrap();
     assert!(r.summary.reference.is_none());
     let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(text.contains("\"reference\": null"), "{text}");
@@ -95,7 +95,7 @@ fn run_report_without_a_reference_writes_the_estimate_alone() {
 fn errors_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope.mcap");
-    let e = run_report(&missing, dir.path(), ReferenceChoice::Auto).unwrap_err();
+    let e = run_report(&missing, dir.path(), ReferenceChoice::Auto, PlotFormat::Png).unwrap_err();
     assert!(e.to_string().contains("nope.mcap"), "{e}");
     // A capture without an estimate.
     let raw = dir.path().join("raw.mcap");
@@ -104,14 +104,14 @@ fn errors_name_the_file() {
         w.write("/sensors/imu", &imu).unwrap();
     }
     w.finish().unwrap();
-    let e = run_report(&raw, dir.path(), ReferenceChoice::Auto).unwrap_err();
+    let e = run_report(&raw, dir.path(), ReferenceChoice::Auto, PlotFormat::Png).unwrap_err();
     assert!(matches!(e, ReportError::Analysis { .. }), "{e}");
     assert!(
         e.to_string().contains("raw.mcap") && e.to_string().contains("/estimate/wind"),
         "{e}"
     );
     // Too short for the survey.
-    let e = run_vibe(&raw, dir.path(), &write_notch).unwrap_err();
+    let e = run_vibe(&raw, dir.path(), &write_notch, PlotFormat::Png).unwrap_err();
     assert!(e.to_string().contains("raw.mcap"), "{e}");
 }
 
@@ -125,7 +125,7 @@ fn run_vibe_writes_the_spectra_plot_and_a_notch_config_that_loads() {
     }
     w.finish().unwrap();
     let out = dir.path().join("vibe");
-    let s = run_vibe(&path, &out, &write_notch).unwrap();
+    let s = run_vibe(&path, &out, &write_notch, PlotFormat::Png).unwrap();
     assert_eq!(png_size(&out.join("vibe_spectra.png")), (1000, 750));
     let config = heliwind_notch_filter::NotchConfig::load(&out.join("notch.toml")).unwrap();
     assert_eq!(config.notches().len(), 2);
@@ -147,7 +147,7 @@ fn run_vibe_on_a_quiet_capture_writes_no_notch_config() {
     }
     w.finish().unwrap();
     let out = dir.path().join("vibe");
-    let s = run_vibe(&path, &out, &write_notch).unwrap();
+    let s = run_vibe(&path, &out, &write_notch, PlotFormat::Png).unwrap();
     assert!(s.notches.is_empty());
     assert!(s.notch_toml.is_none());
     assert!(!out.join("notch.toml").exists());
@@ -174,4 +174,42 @@ fn the_published_summary_schema_is_the_one_the_code_generates() {
         "{SUMMARY_SCHEMA_FILE} is not what Summary generates: UPDATE_SCHEMAS=1 rewrites it"
     );
     assert!(generated.contains("\"schema\"") && generated.contains("\"sustained\""));
+}
+
+#[test]
+fn with_svg_the_plots_are_vector_files_of_the_same_names_and_the_report_embeds_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("flight.mcap");
+    write_log(&log, 150.0, true);
+    let out = dir.path().join("report");
+    let r = run_report(&log, &out, ReferenceChoice::Auto, PlotFormat::Svg).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let expected = [
+        ("wind_time.svg", 1000, 750),
+        ("spectra_ned.svg", 1000, 750),
+        ("spectra_body.svg", 1000, 750),
+        ("sustained.svg", 1000, 600),
+        ("turbulence.svg", 1000, 750),
+        ("filter.svg", 1000, 600),
+        ("dial.svg", 600, 640),
+    ];
+    for (name, w, h) in expected {
+        let svg = std::fs::read_to_string(out.join(name)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains(&format!("width=\"{w}\" height=\"{h}\"")),
+            "{name}: {}",
+            &svg[..svg.len().min(200)]
+        );
+        // Vector: lines are paths and polylines, the text is text.
+        assert!(svg.contains("<polyline") || svg.contains("<path"), "{name}");
+        assert!(svg.contains("<text"), "{name}");
+        assert!(r.summary.plots.iter().any(|p| p == name), "{name}");
+        assert!(md.contains(&format!("]({name})")), "{name} not embedded");
+    }
+    let pngs: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+        .collect();
+    assert!(pngs.is_empty(), "{pngs:?}");
 }
