@@ -86,11 +86,6 @@ impl LiveView {
     pub fn forwarded(&self) -> u64 {
         self.forwarded
     }
-
-    /// The topics served.
-    pub fn topics(&self) -> impl Iterator<Item = &'static str> + '_ {
-        self.channels.keys().copied()
-    }
 }
 
 /// The shipped Foxglove layout (wind, sustained wind, turbulence, health), from the project root.
@@ -159,7 +154,7 @@ mod tests {
     #[test]
     fn every_observed_topic_is_a_channel_and_nothing_is_encoded_without_a_client() {
         let mut view = LiveView::open().unwrap();
-        assert_eq!(view.topics().count(), OBSERVED.len());
+        assert_eq!(view.channels.len(), OBSERVED.len());
         let imu = AnyMessage::Imu(Default::default());
         assert!(!view.forward("/sensors/imu", &imu, 1));
         assert!(!view.forward("/not/a/topic", &imu, 1));
