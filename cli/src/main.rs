@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 mod pipeline;
+mod record;
 
 /// heliwind: wind and turbulence estimation for unmanned helicopters.
 #[derive(Debug, Parser)]
@@ -33,6 +34,9 @@ enum Command {
     Run(commands::RunArgs),
     /// Vibration survey of a capture: IMU spectra, peaks and a ready-to-use notch config.
     Vibe(commands::VibeArgs),
+    /// Record a live view (`heliwind run --live`) from the watching side into a log that
+    /// `heliwind report` reads.
+    Record(record::RecordArgs),
     /// Remove the shared-memory files that dead pipelines left (one namespace, or every one).
     Clean(commands::CleanArgs),
 }
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
         Command::Report(a) => commands::report(a),
         Command::Run(a) => commands::run(a),
         Command::Vibe(a) => commands::vibe(a),
+        Command::Record(a) => record::record(a),
         Command::Clean(a) => commands::clean(a),
     })
 }

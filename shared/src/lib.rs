@@ -11,6 +11,7 @@
 //! - [`frames`]: the DCM, knots, the wind's direction, angle wrapping;
 //! - [`config`] and [`vehicle`]: strict TOML loading and the vehicle-model file;
 //! - `mavlink` (feature `mavlink`): the link helpers sensor-bridge and downlink share;
+//! - `live` (feature `live`): a client of the live view (Foxglove's WebSocket protocol);
 //! - [`limits`]: the physical ranges of the signals;
 //! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes, output checks.
 
@@ -20,6 +21,8 @@ pub mod config;
 pub mod frames;
 pub mod ipc;
 pub mod limits;
+#[cfg(feature = "live")]
+pub mod live;
 #[cfg(feature = "mavlink")]
 pub mod mavlink;
 pub mod messages;

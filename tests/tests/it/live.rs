@@ -1,21 +1,18 @@
 //! `heliwind run --live PORT`: the pipeline served to Foxglove over its WebSocket protocol
-//! (`foxglove.sdk.v1`), spoken here by a plain WebSocket client: every observed topic is
-//! advertised with the contract's schema, the estimates arrive as the contract's JSON, and a
-//! client that subscribes to everything and never reads slows nothing down.
+//! (`foxglove.sdk.v1`), watched here through `heliwind_shared::live`'s client: every observed
+//! topic is advertised with the contract's schema, the estimates arrive as the contract's JSON,
+//! a client that subscribes to everything and never reads slows nothing down, and
+//! `heliwind record` keeps the stream as a log that reports.
 
-use std::net::TcpStream;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use heliwind_shared::capture::{AnyMessage, read_capture};
-use heliwind_shared::messages::{Message, WindEstimate, WindReport};
+use heliwind_shared::live::{Channel, Event, LiveClient};
+use heliwind_shared::messages::{Health, Message, WindEstimate, WindReport};
 use heliwind_shared::taps::OBSERVED;
-use heliwind_tests::{Proc, bin, project_root, run_args, unique_namespace};
-use serde_json::{Value, json};
-use tungstenite::client::IntoClientRequest;
-use tungstenite::stream::MaybeTlsStream;
-use tungstenite::{Message as Frame, WebSocket};
-
-type Client = WebSocket<MaybeTlsStream<TcpStream>>;
+use heliwind_tests::{Proc, bin, project_root, run_args, run_bounded, unique_namespace};
+use serde_json::Value;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -25,77 +22,50 @@ fn free_port() -> u16 {
         .port()
 }
 
-/// Connects as Foxglove does, retrying until the server is up (bounded by `deadline`).
-fn connect(port: u16, deadline: Instant) -> Client {
-    loop {
-        let mut request = format!("ws://127.0.0.1:{port}")
-            .into_client_request()
-            .unwrap();
-        request
-            .headers_mut()
-            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-        match tungstenite::connect(request) {
-            Ok((client, _)) => {
-                if let MaybeTlsStream::Plain(s) = client.get_ref() {
-                    s.set_read_timeout(Some(Duration::from_millis(200)))
-                        .unwrap();
-                }
-                return client;
-            }
-            Err(e) => {
-                assert!(Instant::now() < deadline, "no live view on {port}: {e}");
-                std::thread::sleep(Duration::from_millis(100));
-            }
-        }
-    }
+/// `heliwind run --live PORT` on the 30 s closed-loop capture, logging into `log`.
+fn live_run(ns: &str, log: &Path, port: u16) -> Proc {
+    let mut args = run_args(
+        ns,
+        &project_root().join("tests/data/paper-closed-30s.mcap"),
+        &project_root().join("tests/data/r50-60kg.toml"),
+        log,
+    );
+    args.extend(["--live".into(), port.to_string().into()]);
+    Proc::start(&bin("heliwind"), &args).unwrap()
 }
 
-/// The next frame, or `None` when none came within the read timeout.
-fn next(client: &mut Client) -> Option<Frame> {
-    match client.read() {
-        Ok(frame) => Some(frame),
-        Err(tungstenite::Error::Io(e))
-            if matches!(
-                e.kind(),
-                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-            ) =>
-        {
-            None
-        }
-        Err(e) => panic!("live view connection: {e}"),
-    }
-}
-
-/// The channels the server advertised, by topic: (id, the whole advertisement).
-fn advertised(client: &mut Client, deadline: Instant) -> Vec<(u64, Value)> {
-    let mut channels = Vec::new();
-    while channels.len() < OBSERVED.len() {
+/// Connects as Foxglove does and waits (until `deadline`) for every observed topic's channel.
+fn connect(port: u16, deadline: Instant) -> LiveClient {
+    let mut client = LiveClient::connect(&format!("ws://127.0.0.1:{port}"), deadline)
+        .unwrap_or_else(|e| panic!("{e}"));
+    while client.channels().len() < OBSERVED.len() {
         assert!(
             Instant::now() < deadline,
             "advertised {} channels",
-            channels.len()
+            client.channels().len()
         );
-        if let Some(Frame::Text(text)) = next(client) {
-            let msg: Value = serde_json::from_str(&text).unwrap();
-            if msg["op"] == "advertise" {
-                for c in msg["channels"].as_array().unwrap() {
-                    channels.push((c["id"].as_u64().unwrap(), c.clone()));
-                }
-            }
-        }
+        client.poll().unwrap();
     }
-    channels
+    client
 }
 
-fn subscribe(client: &mut Client, channels: &[(u64, Value)], topics: &[&str]) {
-    let subscriptions: Vec<Value> = channels
+fn subscribe(client: &mut LiveClient, topics: &[&str]) {
+    let ids: Vec<u32> = client
+        .channels()
         .iter()
-        .filter(|(_, c)| topics.is_empty() || topics.iter().any(|t| c["topic"] == *t))
-        .map(|(id, _)| json!({ "id": id, "channelId": id }))
+        .filter(|c| topics.is_empty() || topics.contains(&c.topic.as_str()))
+        .map(|c| c.id)
         .collect();
-    assert!(!subscriptions.is_empty());
-    let op = json!({ "op": "subscribe", "subscriptions": subscriptions });
-    client.send(Frame::text(op.to_string())).unwrap();
+    assert!(!ids.is_empty());
+    client.subscribe(&ids).unwrap();
+}
+
+fn channel<'a>(client: &'a LiveClient, topic: &str) -> &'a Channel {
+    client
+        .channels()
+        .iter()
+        .find(|c| c.topic == topic)
+        .unwrap_or_else(|| panic!("{topic} not advertised"))
 }
 
 #[test]
@@ -104,32 +74,20 @@ fn the_live_view_serves_every_topic_and_a_client_that_never_reads_slows_nothing(
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.mcap");
     let port = free_port();
-    let mut args = run_args(
-        &ns,
-        &project_root().join("tests/data/paper-closed-30s.mcap"),
-        &project_root().join("tests/data/r50-60kg.toml"),
-        &log,
-    );
-    args.extend(["--live".into(), port.to_string().into()]);
-    let mut run = Proc::start(&bin("heliwind"), &args).unwrap();
+    let mut run = live_run(&ns, &log, port);
     let deadline = Instant::now() + Duration::from_secs(30);
 
     // A client that subscribes to everything and then never reads again.
     let mut stalled = connect(port, deadline);
-    let channels = advertised(&mut stalled, deadline);
-    subscribe(&mut stalled, &channels, &[]);
+    subscribe(&mut stalled, &[]);
 
     let mut client = connect(port, deadline);
-    let channels = advertised(&mut client, deadline);
     for spec in OBSERVED {
-        let (_, c) = channels
-            .iter()
-            .find(|(_, c)| c["topic"] == spec.name)
-            .unwrap_or_else(|| panic!("{} not advertised", spec.name));
-        assert_eq!(c["encoding"], "json", "{}", spec.name);
-        assert_eq!(c["schemaName"], spec.schema, "{}", spec.name);
-        assert_eq!(c["schemaEncoding"], "jsonschema", "{}", spec.name);
-        let schema: Value = serde_json::from_str(c["schema"].as_str().unwrap()).unwrap();
+        let c = channel(&client, spec.name);
+        assert_eq!(c.encoding, "json", "{}", spec.name);
+        assert_eq!(c.schema_name, spec.schema, "{}", spec.name);
+        assert_eq!(c.schema_encoding, "jsonschema", "{}", spec.name);
+        let schema: Value = serde_json::from_str(&c.schema).unwrap();
         assert_eq!(
             Some(schema),
             AnyMessage::schema_json(spec.schema),
@@ -137,16 +95,10 @@ fn the_live_view_serves_every_topic_and_a_client_that_never_reads_slows_nothing(
             spec.name
         );
     }
-    let id_of = |topic: &str| {
-        channels
-            .iter()
-            .find(|(_, c)| c["topic"] == topic)
-            .map(|(id, _)| *id as u32)
-            .unwrap()
-    };
-    subscribe(&mut client, &channels, &["/estimate/wind", "/wind/report"]);
+    let estimate_id = channel(&client, "/estimate/wind").id;
+    let report_id = channel(&client, "/wind/report").id;
+    subscribe(&mut client, &["/estimate/wind", "/wind/report"]);
 
-    // Binary message data: op 1, subscription id (u32 LE), log time (u64 LE), the JSON.
     let mut estimates: Vec<WindEstimate> = Vec::new();
     let mut reports = 0;
     let wanted = Instant::now() + Duration::from_secs(20);
@@ -156,16 +108,16 @@ fn the_live_view_serves_every_topic_and_a_client_that_never_reads_slows_nothing(
             "{} estimates and {reports} reports in 20 s",
             estimates.len()
         );
-        let Some(Frame::Binary(data)) = next(&mut client) else {
+        let Some(Event::Message {
+            channel, payload, ..
+        }) = client.poll().unwrap()
+        else {
             continue;
         };
-        assert_eq!(data[0], 1, "message data");
-        let subscription = u32::from_le_bytes(data[1..5].try_into().unwrap());
-        let payload = &data[13..];
-        if subscription == id_of("/estimate/wind") {
-            estimates.push(WindEstimate::from_json(payload).unwrap());
-        } else if subscription == id_of("/wind/report") {
-            WindReport::from_json(payload).unwrap();
+        if channel == estimate_id {
+            estimates.push(WindEstimate::from_json(&payload).unwrap());
+        } else if channel == report_id {
+            WindReport::from_json(&payload).unwrap();
             reports += 1;
         }
     }
@@ -181,14 +133,106 @@ fn the_live_view_serves_every_topic_and_a_client_that_never_reads_slows_nothing(
     drop(stalled);
     // What the viewer got is what the pipeline logged, and the pipeline lost nothing to the
     // client that never read.
-    let logged: Vec<WindEstimate> = read_capture(&log).unwrap().messages("/estimate/wind");
+    let logged = read_capture(&log).unwrap();
+    let logged_estimates: Vec<WindEstimate> = logged.messages("/estimate/wind");
     for e in &estimates {
-        assert!(logged.contains(e), "estimate at {} not in the log", e.t_ns);
+        assert!(
+            logged_estimates.contains(e),
+            "estimate at {} not in the log",
+            e.t_ns
+        );
     }
-    let health = read_capture(&log).unwrap();
-    for h in health.messages::<heliwind_shared::messages::Health>("/health/estimator") {
+    for h in logged.messages::<Health>("/health/estimator") {
         assert_eq!(h.dropped, 0);
     }
-    let live: Vec<heliwind_shared::messages::Health> = health.messages("/health/foxglove");
+    let live: Vec<Health> = logged.messages("/health/foxglove");
     assert!(live.last().is_some_and(|h| h.published > 0), "{live:?}");
+}
+
+#[test]
+fn heliwind_record_keeps_the_live_stream_as_a_log_that_reports() {
+    let ns = unique_namespace("record");
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.mcap");
+    let recorded = dir.path().join("recorded.mcap");
+    let port = free_port();
+    let mut run = live_run(&ns, &log, port);
+    let url = format!("ws://127.0.0.1:{port}");
+    let out = recorded.to_str().unwrap();
+    let record = run_bounded(
+        &bin("heliwind"),
+        &["record", &url, "--out", out, "--seconds", "8"],
+        Duration::from_secs(30),
+    );
+    run.signal(libc::SIGTERM);
+    assert_eq!(record.code, Some(0), "{}", record.output());
+    assert_eq!(run.wait_timeout(Duration::from_secs(20)), Ok(Some(0)));
+    assert!(
+        record.stdout.starts_with("recorded "),
+        "{}",
+        record.output()
+    );
+
+    // Every observed topic that the pipeline published was recorded, each message as the
+    // pipeline logged it (no downlink runs here).
+    let kept = read_capture(&recorded).unwrap();
+    let logged = read_capture(&log).unwrap();
+    for spec in OBSERVED
+        .iter()
+        .filter(|s| logged.on(s.name).next().is_some())
+    {
+        let mine: Vec<&heliwind_shared::capture::Record> = kept.on(spec.name).collect();
+        assert!(!mine.is_empty(), "{} not recorded", spec.name);
+        let theirs: Vec<&heliwind_shared::capture::Record> = logged.on(spec.name).collect();
+        for r in &mine {
+            assert!(
+                theirs.iter().any(|l| l.message == r.message),
+                "{} at {} not in the log",
+                spec.name,
+                r.message.t_ns()
+            );
+        }
+    }
+    let estimates: Vec<WindEstimate> = kept.messages("/estimate/wind");
+    assert!(estimates.len() > 200, "{} estimates", estimates.len());
+    assert!(estimates.windows(2).all(|w| w[0].seq + 1 == w[1].seq));
+
+    // heliwind report reads it as any log.
+    let report = dir.path().join("report");
+    let judge = run_bounded(
+        &bin("heliwind"),
+        &["report", out, "--out", report.to_str().unwrap()],
+        Duration::from_secs(60),
+    );
+    assert_eq!(judge.code, Some(0), "{}", judge.output());
+    assert!(report.join("wind_time.png").is_file());
+}
+
+#[test]
+fn heliwind_record_without_a_live_view_fails_naming_the_address() {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("ws://127.0.0.1:{}", free_port());
+    let out = dir.path().join("recorded.mcap");
+    let record = run_bounded(
+        &bin("heliwind"),
+        &[
+            "record",
+            url.as_str(),
+            "--out",
+            out.to_str().unwrap(),
+            "--connect-timeout",
+            "0.5",
+        ],
+        Duration::from_secs(10),
+    );
+    assert!(
+        matches!(record.code, Some(c) if c != 0),
+        "{}",
+        record.output()
+    );
+    assert!(
+        record.output().contains(&format!("no live view at {url}")),
+        "{}",
+        record.output()
+    );
 }
