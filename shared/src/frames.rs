@@ -18,17 +18,41 @@ pub fn kt(mps: f64) -> f64 {
     mps * KT_PER_MPS
 }
 
+/// The sines and cosines of the Euler angles `[Φ Θ Ψ]`, computed once for everything that
+/// needs them (the DCM, gravity in body axes, the Euler-angle rates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EulerTrig {
+    /// `[sin Φ, sin Θ, sin Ψ]`.
+    pub sin: [f64; 3],
+    /// `[cos Φ, cos Θ, cos Ψ]`.
+    pub cos: [f64; 3],
+}
+
+impl EulerTrig {
+    /// The sines and cosines of `euler_rad` = `[Φ Θ Ψ]`.
+    pub fn of(euler_rad: [f64; 3]) -> Self {
+        let [(sf, cf), (st, ct), (sp, cp)] = euler_rad.map(f64::sin_cos);
+        EulerTrig {
+            sin: [sf, st, sp],
+            cos: [cf, ct, cp],
+        }
+    }
+
+    /// The DCM `C_I^B(Φ, Θ, Ψ)` of Eq. 7, rows = body axes: `v_body = C · v_ned`.
+    pub fn dcm_ned_to_body(&self) -> [[f64; 3]; 3] {
+        let [sf, st, sp] = self.sin;
+        let [cf, ct, cp] = self.cos;
+        [
+            [cp * ct, sp * ct, -st],
+            [cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf],
+            [cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf],
+        ]
+    }
+}
+
 /// The DCM `C_I^B(Φ, Θ, Ψ)` of Eq. 7, rows = body axes: `v_body = C · v_ned`.
 pub fn dcm_ned_to_body(euler_rad: [f64; 3]) -> [[f64; 3]; 3] {
-    let [phi, theta, psi] = euler_rad;
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    [
-        [cp * ct, sp * ct, -st],
-        [cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf],
-        [cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf],
-    ]
+    EulerTrig::of(euler_rad).dcm_ned_to_body()
 }
 
 /// `C · v`.

@@ -495,8 +495,7 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
         if !(dt_s.is_finite() && dt_s >= 0.0) {
             return Err(UkfError::NonFinite("time step dt"));
         }
-        self.ukf
-            .set_q(SMatrix::from_diagonal(&(self.q_density * dt_s)))?;
+        self.ukf.set_q_diagonal(&(self.q_density * dt_s))?;
         self.ukf
             .predict(&self.model, &inputs.controls_predict, dt_s)?;
         self.since_start_s += dt_s;

@@ -58,7 +58,7 @@
 //!
 //! Everything after construction is allocation-free, fixed-size and cannot fail.
 
-use heliwind_shared::frames;
+use heliwind_shared::frames::EulerTrig;
 use heliwind_shared::vehicle::{Trim, Vehicle};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use thiserror::Error;
@@ -177,6 +177,8 @@ struct Eval {
     omega_dot: Vector3<f64>,
     wind_body: Vector3<f64>,
     v_rel: Vector3<f64>,
+    /// `C_I^B` of the state's attitude.
+    dcm: Matrix3<f64>,
 }
 
 /// The quasi-nonlinear process and observation model of one vehicle.
@@ -209,22 +211,34 @@ pub struct Model {
 
 /// The direction cosine matrix `C_I^B` (Eq. 7): NED components to body FRD components.
 pub fn dcm_inertial_to_body(phi: f64, theta: f64, psi: f64) -> Matrix3<f64> {
-    let c = frames::dcm_ned_to_body([phi, theta, psi]);
+    dcm_of(&EulerTrig::of([phi, theta, psi]))
+}
+
+fn dcm_of(trig: &EulerTrig) -> Matrix3<f64> {
+    let c = trig.dcm_ned_to_body();
     Matrix3::from_fn(|i, j| c[i][j])
 }
 
 /// Specific gravity in body axes (Eq. 9), m/s².
 pub fn gravity_body(phi: f64, theta: f64) -> Vector3<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
+    gravity_of(&EulerTrig::of([phi, theta, 0.0]))
+}
+
+fn gravity_of(trig: &EulerTrig) -> Vector3<f64> {
+    let [sf, st, _] = trig.sin;
+    let [cf, ct, _] = trig.cos;
     Vector3::new(-G_MPS2 * st, G_MPS2 * sf * ct, G_MPS2 * cf * ct)
 }
 
 /// Euler-angle rates `[Φ̇ Θ̇ Ψ̇]` from body rates (Eq. 12), rad/s; `cos Θ` is kept at least
 /// [`MIN_COS_THETA`] in magnitude.
 pub fn euler_rates(phi: f64, theta: f64, omega: &Vector3<f64>) -> Vector3<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
+    euler_rates_of(&EulerTrig::of([phi, theta, 0.0]), omega)
+}
+
+fn euler_rates_of(trig: &EulerTrig, omega: &Vector3<f64>) -> Vector3<f64> {
+    let [sf, st, _] = trig.sin;
+    let [cf, ct, _] = trig.cos;
     let ct = if ct.abs() < MIN_COS_THETA {
         MIN_COS_THETA.copysign(ct)
     } else {
@@ -383,8 +397,9 @@ impl Model {
     }
 
     fn eval(&self, x: &State, u: &Control) -> Eval {
-        let (phi, theta, psi) = (x[idx::PHI], x[idx::THETA], x[idx::PSI]);
-        let c = dcm_inertial_to_body(phi, theta, psi);
+        // One sine and cosine per angle for the DCM, gravity and the Euler-angle rates.
+        let trig = EulerTrig::of([x[idx::PHI], x[idx::THETA], x[idx::PSI]]);
+        let c = dcm_of(&trig);
         let v_b = Vector3::new(x[0], x[1], x[2]);
         let omega = Vector3::new(x[3], x[4], x[5]);
         let wind_ned = Vector3::new(x[idx::WIND], x[idx::WIND + 1], x[idx::WIND + 2]);
@@ -404,9 +419,9 @@ impl Model {
         let force = self.force_trim + self.force_scale * Vector3::new(acc6[0], acc6[1], acc6[2]);
         let moment = self.moment_trim + self.inertia * Vector3::new(acc6[3], acc6[4], acc6[5]);
 
-        let v_dot = -omega.cross(&v_b) + gravity_body(phi, theta) + force;
+        let v_dot = -omega.cross(&v_b) + gravity_of(&trig) + force;
         let omega_dot = self.inertia_inv * (moment - omega.cross(&(self.inertia * omega)));
-        let att_dot = euler_rates(phi, theta, &omega);
+        let att_dot = euler_rates_of(&trig, &omega);
         let xh_dot = self.ah6 * x6 + self.ahh * xh + self.bh * du;
 
         let mut xdot = State::zeros();
@@ -421,6 +436,7 @@ impl Model {
             omega_dot,
             wind_body,
             v_rel,
+            dcm: c,
         }
     }
 
@@ -448,8 +464,7 @@ impl Model {
         let omega = Vector3::new(x[3], x[4], x[5]);
         let r = &self.imu_offset_m;
         let accel = e.force + e.omega_dot.cross(r) + omega.cross(&omega.cross(r));
-        let c = dcm_inertial_to_body(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
-        let v_ned = c.transpose() * Vector3::new(x[0], x[1], x[2]);
+        let v_ned = e.dcm.transpose() * Vector3::new(x[0], x[1], x[2]);
         let mut z = Observation::zeros();
         z.fixed_rows_mut::<3>(zidx::RATES).copy_from(&omega);
         z.fixed_rows_mut::<3>(zidx::ACCEL).copy_from(&accel);

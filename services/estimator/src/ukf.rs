@@ -17,13 +17,16 @@
 //!   scaled set (α, β, κ) of van der Merwe is the option: `λ = α²(n+κ) − n`, spread `√(n+λ)`,
 //!   `Wm₀ = λ/(n+λ)`, `Wc₀ = Wm₀ + 1 − α² + β`, `Wᵢ = 1/(2(n+λ))`. `Wm` sums to 1 in both.
 //!   Both halves of Eq. 30 are centred on `X̂(k|k)` (its lower branch's `k+1|k` is a typo).
-//! - Predict (Eqs. 33–35): every point through the process model, weighted mean, `P + Q`.
+//! - Predict (Eqs. 33–35): every point through the process model, weighted mean, `P + Q`;
+//!   every covariance is one product of the deviation matrices, `D · diag(Wc) · Dᵀ`.
 //! - Update (Eqs. 27–29, 33–34, 36–37), correcting two typos of the paper: `P_z` includes `R`
 //!   (Eq. 36 leaves it out) and `P_xz` is built from deviations `𝒳̃ᵢ` (Eq. 37 writes `𝒳ᵢ`).
 //!   The gain comes from a Cholesky solve with `P_z`, never an explicit inverse.
-//! - Partial measurements: a row mask `[bool; M]` says which rows are fresh. An inactive row
-//!   gets zero innovation, a zero `P_xz` column and a unit, decoupled `P_z` diagonal, so its
-//!   column of `K` is zero and it cannot move the state; no allocation is needed.
+//! - Partial measurements: a row mask `[bool; M]` says which rows are fresh. The update uses
+//!   the active rows only: their block of `P_z` is gathered and factorised (`L Lᵀ`), and with
+//!   `Y = L⁻¹ P_xzᵀ` and `ν = L⁻¹ Z̃` (their rows) the update is `X̂ += Yᵀ ν`, `P −= Yᵀ Y`,
+//!   NIS `= |ν|²` — equal to `K = P_xz P_z⁻¹`, `X̂ += K Z̃`, `P −= K P_z Kᵀ` on those rows, without
+//!   forming `K`. An inactive row cannot move the state; no allocation is needed.
 //! - Angles: configured state and measurement rows are angles. Their means are circular
 //!   (`atan2(Σ W sin, Σ W cos)`), their residuals wrapped to (−π, π], and angle states are kept
 //!   in (−π, π]; so sigma points near ±π average to ±π, not 0.
@@ -263,6 +266,74 @@ fn guarded<const K: usize>(
     Err(UkfError::NotPositiveDefinite(what))
 }
 
+/// The Cholesky factor of the leading `k × k` block of the symmetric `a`, in place in its
+/// lower triangle, with the diagonal jitter of [`guarded_cholesky`] when it fails. Only the
+/// leading block is read or written.
+fn guarded_leading<const K: usize>(
+    a: &mut SMatrix<f64, K, K>,
+    k: usize,
+    what: &'static str,
+) -> Result<f64, UkfError> {
+    let original = *a;
+    if cholesky_leading(a, k) {
+        return Ok(0.0);
+    }
+    let scale = (0..k)
+        .map(|i| original[(i, i)].abs())
+        .fold(f64::MIN_POSITIVE, f64::max);
+    for step in JITTER_STEPS {
+        let jitter = step * scale;
+        *a = original;
+        for i in 0..k {
+            a[(i, i)] += jitter;
+        }
+        if cholesky_leading(a, k) {
+            return Ok(jitter);
+        }
+    }
+    Err(UkfError::NotPositiveDefinite(what))
+}
+
+/// `b ← L⁻¹ b` on the first `k` rows, `L` the factor of [`cholesky_leading`].
+fn forward_substitute<const K: usize, const C: usize>(
+    l: &SMatrix<f64, K, K>,
+    k: usize,
+    b: &mut SMatrix<f64, K, C>,
+) {
+    for mut col in b.column_iter_mut() {
+        for a in 0..k {
+            let mut v = col[a];
+            for j in 0..a {
+                v -= l[(a, j)] * col[j];
+            }
+            col[a] = v / l[(a, a)];
+        }
+    }
+}
+
+/// Cholesky–Banachiewicz on the leading `k × k` block: false when a pivot is not positive.
+fn cholesky_leading<const K: usize>(a: &mut SMatrix<f64, K, K>, k: usize) -> bool {
+    for j in 0..k {
+        let mut d = a[(j, j)];
+        for p in 0..j {
+            d -= a[(j, p)] * a[(j, p)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in j + 1..k {
+            let mut v = a[(i, j)];
+            for p in 0..j {
+                v -= a[(i, p)] * a[(j, p)];
+            }
+            a[(i, j)] = v / d;
+        }
+    }
+    true
+}
+
 fn symmetrised<const K: usize>(a: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
     (a + a.transpose()) * 0.5
 }
@@ -322,6 +393,36 @@ pub fn residual<const K: usize>(
         *v = wrap_angle(*v);
     }
     d
+}
+
+/// The columns of `points` minus `mean`, rows flagged in `angles` wrapped to (−π, π].
+fn deviations<const K: usize, const S: usize>(
+    points: &SMatrix<f64, K, S>,
+    mean: &SVector<f64, K>,
+    angles: &[bool; K],
+) -> SMatrix<f64, K, S> {
+    let mut d = *points;
+    for mut c in d.column_iter_mut() {
+        c -= mean;
+    }
+    for (r, _) in angles.iter().enumerate().filter(|(_, a)| **a) {
+        for v in d.row_mut(r).iter_mut() {
+            *v = wrap_angle(*v);
+        }
+    }
+    d
+}
+
+/// The columns of `d` scaled by the weights `w`: `d · diag(w)`.
+fn weighted<const K: usize, const S: usize>(
+    d: &SMatrix<f64, K, S>,
+    w: &SVector<f64, S>,
+) -> SMatrix<f64, K, S> {
+    let mut out = *d;
+    for (mut c, &wi) in out.column_iter_mut().zip(w.iter()) {
+        c *= wi;
+    }
+    out
 }
 
 /// The process model `Φ` of Eq. 25: one state propagated over `dt_s` (without noise).
@@ -389,17 +490,59 @@ pub struct Innovation<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> Innovation<N, M> {
-    /// NIS over the rows `active` flags; a non-finite innovation on an active row is `NonFinite`.
+    /// NIS over the rows `active` flags, on their own sub-block of `P_z` (a Cholesky of the
+    /// active rows only); a non-finite innovation on an active row is `NonFinite`.
     pub fn nis(&self, active: &[bool; M]) -> Result<Nis, UkfError> {
-        let (p_z, nu, dof) = self.masked(active)?;
-        if dof == 0 {
-            return Ok(Nis::default());
-        }
-        let (chol, _) = guarded(&p_z, "innovation covariance P_z")?;
-        Ok(Nis {
-            value: nu.dot(&chol.solve(&nu)),
-            dof,
+        let none = SMatrix::<f64, 0, M>::zeros();
+        Ok(match self.active_block(active, &none)? {
+            Some(block) => Nis {
+                value: block.whitened.norm_squared(),
+                dof: block.dof,
+            },
+            None => Nis::default(),
         })
+    }
+
+    /// The active rows of `P_z` gathered into the leading block and factorised (`L Lᵀ`), with
+    /// the innovation whitened (`L⁻¹ Z̃`) and `L⁻¹ Aᵀ` for the active columns of `a`. `None`
+    /// when no row is active.
+    fn active_block<const C: usize>(
+        &self,
+        active: &[bool; M],
+        a: &SMatrix<f64, C, M>,
+    ) -> Result<Option<ActiveBlock<M, C>>, UkfError> {
+        let mut rows = [0usize; M];
+        let mut dof = 0;
+        for (i, _) in active.iter().enumerate().filter(|(_, on)| **on) {
+            if !self.residual[i].is_finite() {
+                return Err(UkfError::NonFinite("measurement Z"));
+            }
+            rows[dof] = i;
+            dof += 1;
+        }
+        if dof == 0 {
+            return Ok(None);
+        }
+        let rows = &rows[..dof];
+        let mut l = SMatrix::<f64, M, M>::zeros();
+        let mut whitened = SVector::<f64, M>::zeros();
+        let mut solved = SMatrix::<f64, M, C>::zeros();
+        for (r, &i) in rows.iter().enumerate() {
+            whitened[r] = self.residual[i];
+            solved.set_row(r, &a.column(i).transpose());
+            for (c, &j) in rows.iter().enumerate() {
+                l[(r, c)] = self.p_z[(i, j)];
+            }
+        }
+        let jitter = guarded_leading(&mut l, dof, "innovation covariance P_z")?;
+        forward_substitute(&l, dof, &mut whitened);
+        forward_substitute(&l, dof, &mut solved);
+        Ok(Some(ActiveBlock {
+            dof,
+            whitened,
+            solved,
+            jitter,
+        }))
     }
 
     /// NIS of one group of rows on its own sub-block of `P_z` (e.g. attitude `6..9`), for a χ²
@@ -408,30 +551,17 @@ impl<const N: usize, const M: usize> Innovation<N, M> {
     pub fn group_nis(&self, rows: impl IntoIterator<Item = usize>) -> Result<Nis, UkfError> {
         self.nis(&index_mask(rows)?)
     }
+}
 
-    /// `P_z` with inactive rows and columns replaced by the identity, and `Z̃` zeroed there.
-    fn masked(
-        &self,
-        active: &[bool; M],
-    ) -> Result<(SMatrix<f64, M, M>, SVector<f64, M>, usize), UkfError> {
-        let mut p_z = self.p_z;
-        let mut nu = self.residual;
-        let mut dof = 0;
-        for (i, &on) in active.iter().enumerate() {
-            if on {
-                dof += 1;
-                if !nu[i].is_finite() {
-                    return Err(UkfError::NonFinite("measurement Z"));
-                }
-            } else {
-                nu[i] = 0.0;
-                p_z.row_mut(i).fill(0.0);
-                p_z.column_mut(i).fill(0.0);
-                p_z[(i, i)] = 1.0;
-            }
-        }
-        Ok((p_z, nu, dof))
-    }
+/// The factorised active rows of one update.
+struct ActiveBlock<const M: usize, const C: usize> {
+    dof: usize,
+    /// `L⁻¹ Z̃` on the first `dof` rows.
+    whitened: SVector<f64, M>,
+    /// `L⁻¹ Aᵀ` on the first `dof` rows.
+    solved: SMatrix<f64, M, C>,
+    /// The diagonal jitter the factorisation needed.
+    jitter: f64,
 }
 
 /// The unscented Kalman filter: `N` states, `S = 2N+1` sigma points, `M` measurement rows.
@@ -529,6 +659,20 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         Ok(())
     }
 
+    /// Replaces `Q` by the diagonal matrix of `q` (finite, non-negative): the per-step form,
+    /// without scanning a full matrix.
+    pub fn set_q_diagonal(&mut self, q: &SVector<f64, N>) -> Result<(), UkfError> {
+        if !q.iter().all(|v| v.is_finite()) {
+            return Err(UkfError::NonFinite("process noise Q"));
+        }
+        if q.iter().any(|&v| v < 0.0) {
+            return Err(UkfError::InvalidParameter("negative noise variance"));
+        }
+        self.q = SMatrix::from_diagonal(q);
+        self.epoch += 1;
+        Ok(())
+    }
+
     /// Replaces `R` (finite, non-negative diagonal; symmetrised).
     pub fn set_r(&mut self, r: SMatrix<f64, M, M>) -> Result<(), UkfError> {
         self.r = checked_noise(&r, "measurement noise R")?;
@@ -589,12 +733,8 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         }
         finite(&prop, "process model output")?;
         let x = weighted_mean(&prop, &self.points.wm, &self.state_angles);
-        let mut p = self.q;
-        for (c, &w) in prop.column_iter().zip(self.points.wc.iter()) {
-            let d = residual(&c.into_owned(), &x, &self.state_angles);
-            p.ger(w, &d, &d, 1.0);
-        }
-        let p = symmetrised(&p);
+        let dev = deviations(&prop, &x, &self.state_angles);
+        let p = symmetrised(&(self.q + weighted(&dev, &self.points.wc) * dev.transpose()));
         finite(&p, "predicted covariance P")?;
         self.x = x;
         self.p = p;
@@ -612,9 +752,14 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         input: &H::Input,
         z: &SVector<f64, M>,
     ) -> Result<Innovation<N, M>, UkfError> {
+        let drawn;
         let (chi, repaired) = match (self.mode, &self.propagated) {
-            (MeasurementSigmas::Propagated, Some(prop)) => (*prop, false),
-            _ => self.points.draw_counted(&self.x, &self.p)?,
+            (MeasurementSigmas::Propagated, Some(prop)) => (prop, false),
+            _ => {
+                let (points, repaired) = self.points.draw_counted(&self.x, &self.p)?;
+                drawn = points;
+                (&drawn, repaired)
+            }
         };
         let mut zs = SMatrix::<f64, M, S>::zeros();
         for (i, c) in chi.column_iter().enumerate() {
@@ -622,19 +767,10 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         }
         finite(&zs, "measurement model output")?;
         let z_pred = weighted_mean(&zs, &self.points.wm, &self.measurement_angles);
-        let mut p_z = self.r;
-        let mut p_xz = SMatrix::<f64, N, M>::zeros();
-        for ((cx, cz), &w) in chi
-            .column_iter()
-            .zip(zs.column_iter())
-            .zip(self.points.wc.iter())
-        {
-            let dz = residual(&cz.into_owned(), &z_pred, &self.measurement_angles);
-            let dx = residual(&cx.into_owned(), &self.x, &self.state_angles);
-            p_z.ger(w, &dz, &dz, 1.0);
-            p_xz.ger(w, &dx, &dz, 1.0);
-        }
-        let p_z = symmetrised(&p_z);
+        let dz = deviations(&zs, &z_pred, &self.measurement_angles);
+        let dzw = weighted(&dz, &self.points.wc);
+        let p_z = symmetrised(&(self.r + dzw * dz.transpose()));
+        let p_xz = deviations(chi, &self.x, &self.state_angles) * dzw.transpose();
         finite(&p_z, "innovation covariance P_z")?;
         finite(&p_xz, "cross-covariance P_xz")?;
         Ok(Innovation {
@@ -648,7 +784,7 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
     }
 
     /// Update (Eqs. 27–29) with the rows `active` flags: `K = P_xz P_z⁻¹` by a Cholesky solve,
-    /// `X̂ += K Z̃`, `P −= K P_z Kᵀ` (symmetrised). Returns the NIS over the active rows; with
+    /// `X̂ += K Z̃`, `P −= K P_z Kᵀ` (symmetrised; computed on the active rows without forming `K`, as the module says). Returns the NIS over the active rows; with
     /// none active nothing changes. On `Err` the filter is unchanged.
     pub fn update_with(
         &mut self,
@@ -658,20 +794,15 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
         if innovation.epoch != self.epoch {
             return Err(UkfError::StaleInnovation);
         }
-        let (p_z, nu, dof) = innovation.masked(active)?;
-        if dof == 0 {
+        // With L Lᵀ the active block of P_z, Y = L⁻¹ P_xzᵀ (active rows) and ν = L⁻¹ Z̃:
+        // K Z̃ = Yᵀ ν, K P_z Kᵀ = Yᵀ Y and NIS = |ν|² (Eqs. 27–29 without forming K).
+        let Some(block) = innovation.active_block(active, &innovation.p_xz)? else {
             return Ok(Nis::default());
-        }
-        let (chol, jitter) = guarded(&p_z, "innovation covariance P_z")?;
-        let mut p_xz = innovation.p_xz;
-        for (mut col, _) in p_xz.column_iter_mut().zip(active).filter(|(_, a)| !**a) {
-            col.fill(0.0);
-        }
-        let k_t = chol.solve(&p_xz.transpose());
-        let k = k_t.transpose();
-        let nis = nu.dot(&chol.solve(&nu));
-        let x = self.wrapped_state(self.x + k * nu);
-        let p = symmetrised(&(self.p - k * p_z * k_t));
+        };
+        let y = &block.solved;
+        let (nis, dof, jitter) = (block.whitened.norm_squared(), block.dof, block.jitter);
+        let x = self.wrapped_state(self.x + y.tr_mul(&block.whitened));
+        let p = symmetrised(&(self.p - y.tr_mul(y)));
         finite(&x, "updated state X")?;
         finite(&p, "updated covariance P")?;
         if !nis.is_finite() {

@@ -1,10 +1,12 @@
-//! Cost of the quasi-nonlinear model and of one filter step: the process function F alone,
-//! one RK4 step of Φ, and one full filter step (predict with 33 sigma points + update with
-//! all 13 measurement rows, gates on).
+//! Cost of the quasi-nonlinear model and of one filter step: the process function F alone
+//! (`process_function`), one RK4 step of Φ (`rk4_step`), and one full filter step of the paper
+//! configuration (`filter_step`: n = 16, predict with 33 sigma points, update with all 13
+//! measurement rows, every gate on). Each measured step starts from the same filter state, so
+//! every iteration does the same work.
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use heliwind_estimator::config::EstimatorConfig;
 use heliwind_estimator::filter::{ImuSample, InsSample, StepInputs, WindFilter};
 use heliwind_estimator::model::{Control, MassForm, Model, idx};
@@ -22,17 +24,20 @@ fn benches(c: &mut Criterion) {
     x[idx::WIND + 1] = 2.0;
     let u = Control::new(0.01, -0.02, 0.03, 0.05);
 
-    c.bench_function("process function F", |b| {
+    c.bench_function("process_function", |b| {
         b.iter(|| model.derivative(black_box(&x), black_box(&u)))
     });
-    c.bench_function("RK4 step (dt 5 ms)", |b| {
+    c.bench_function("rk4_step", |b| {
         b.iter(|| model.step(black_box(&x), black_box(&u), black_box(0.005)))
     });
 
     let mut config = EstimatorConfig::builtin().expect("config").filter;
-    // Fuse the Pitot at any airspeed so that the update has all 13 rows.
+    // Fuse the Pitot at any airspeed so that the update has all 13 rows, and gate every group
+    // from the first step.
     config.pitot_min_airspeed_mps = 0.0;
     config.pitot_hysteresis_mps = 0.0;
+    config.pitot_floor_mps = 0.0;
+    config.ungated_after_start_s = 0.0;
     let mut filter = WindFilter::new(&vehicle, &config).expect("filter");
     let imu = ImuSample {
         gyro_radps: Vector3::new(0.0, 0.01, 0.0),
@@ -50,10 +55,19 @@ fn benches(c: &mut Criterion) {
         controls_predict: u,
         controls_observe: u,
     };
-    let report = filter.step(0.005, &inputs);
+    // One second of steps, so that the measured one starts from a settled covariance.
+    for _ in 0..200 {
+        filter.step(0.005, &inputs);
+    }
+    let report = filter.clone().step(0.005, &inputs);
     assert_eq!(report.nis_dof, 13, "the benchmarked step fuses every row");
-    c.bench_function("filter step (predict + 13-row update)", |b| {
-        b.iter(|| filter.step(black_box(0.005), black_box(&inputs)))
+    assert!(!report.reinitialised && report.rejected.iter().all(|r| !r));
+    c.bench_function("filter_step", |b| {
+        b.iter_batched_ref(
+            || filter.clone(),
+            |f| f.step(black_box(0.005), black_box(&inputs)),
+            BatchSize::SmallInput,
+        )
     });
 }
 

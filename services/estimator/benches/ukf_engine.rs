@@ -1,5 +1,6 @@
 //! Cost of one UKF predict + update at the wind filter's size (n = 16, M = 13), with a
-//! trivial model so the figure is the filter's own overhead.
+//! trivial model so the figure is the filter's own overhead: `ukf_engine` (Julier's set, the
+//! estimator's default) and `ukf_engine_merwe` (the scaled set).
 
 use std::hint::black_box;
 
@@ -33,10 +34,10 @@ impl MeasurementModel<N, M> for FirstRows {
 }
 
 fn bench(c: &mut Criterion) {
-    for (name, set) in [
-        ("julier", SigmaSet::default()),
+    for (id, set) in [
+        ("ukf_engine", SigmaSet::default()),
         (
-            "merwe",
+            "ukf_engine_merwe",
             SigmaSet::MerweScaled {
                 alpha: 0.5,
                 beta: 2.0,
@@ -60,7 +61,7 @@ fn bench(c: &mut Criterion) {
         .expect("valid filter");
         let z = SVector::<f64, M>::repeat(0.01);
         let active = [true; M];
-        c.bench_function(&format!("ukf_predict_update_n16_m13_{name}"), |b| {
+        c.bench_function(id, |b| {
             b.iter(|| {
                 ukf.predict(&Drift, &(), black_box(0.01)).expect("predict");
                 black_box(
