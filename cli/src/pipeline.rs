@@ -15,10 +15,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
-use heliwind_shared::capture::{Capture, MetadataRecord, read_capture};
+use heliwind_shared::capture::{AnyMessage, CaptureError, MetadataRecord, stream_capture};
 use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::{self, Context};
-use heliwind_shared::messages::Health;
+use heliwind_shared::messages::{Health, NotchStatus};
 use heliwind_shared::namespace;
 use heliwind_shared::topics;
 
@@ -93,14 +93,15 @@ fn resources(pid: u32) -> Resources {
 /// What a replay produced.
 #[derive(Debug, Clone)]
 pub struct ReplayOutcome {
-    /// CPU time and peak RSS of each service, read just before it was stopped.
+    /// CPU time and peak RSS of each service, read just before it was stopped, and of the
+    /// supervisor (`heliwind`) at the end.
     pub resources: BTreeMap<String, Resources>,
     /// The estimator's publication latency (IMU ingest → estimate published), if it wrote one.
     pub estimator_latency: serde_json::Value,
     /// sensor-bridge's own summary (published and rejected counts, stalls, wall time).
     pub bridge: serde_json::Value,
-    /// The log, read back.
-    pub log: Capture,
+    /// What the summary needs of the log, read back in one streaming pass.
+    pub log: LogDigest,
     /// Host seconds from the first to the last sample.
     pub wall_s: f64,
 }
@@ -271,24 +272,27 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     ipc::signals::install().context("installing the signal handler")?;
     // A supervisor handles a signal at any time: it stops its children.
     ipc::signals::started();
-    // Read the capture here too: a bad capture is a usage error (exit 2) before anything starts.
-    let mut capture = read_capture(&plan.capture)?;
-    capture.require_raw_inputs(&plan.capture.display().to_string())?;
-    // On the vehicle clock: a log written with `--log-time utc` replays as well.
-    let first_t = capture
-        .records
+    // Read the capture here too (one streaming pass, one chunk in memory at a time): a bad
+    // capture is a usage error (exit 2) before anything starts. On the vehicle clock: a log
+    // written with `--log-time utc` replays as well.
+    let (mut first_t, mut last_t) = (u64::MAX, 0);
+    let streamed = stream_capture(&plan.capture, &|_| true, |r| {
+        first_t = first_t.min(r.message.t_ns());
+        last_t = last_t.max(r.message.t_ns());
+    })?;
+    let present = &streamed.counts;
+    if let Some(topic) = topics::RAW_INPUTS
         .iter()
-        .map(|r| r.message.t_ns())
-        .min()
-        .unwrap_or(0);
-    let last_t = capture
-        .records
-        .iter()
-        .map(|r| r.message.t_ns())
-        .max()
-        .unwrap_or(0);
-    let capture_metadata = std::mem::take(&mut capture.metadata);
-    drop(capture);
+        .find(|t| !present.contains_key(**t))
+    {
+        return Err(CaptureError::MissingTopic {
+            file: plan.capture.display().to_string(),
+            topic: (*topic).to_owned(),
+        }
+        .into());
+    }
+    let first_t = if first_t == u64::MAX { 0 } else { first_t };
+    let capture_metadata = streamed.metadata;
 
     let namespace = format!("hwr{}", std::process::id());
     let _files = PrivateNamespace(namespace.clone());
@@ -447,8 +451,10 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or(serde_json::Value::Null);
-    let log = read_capture(&plan.out)
+    let log = LogDigest::read(&plan.out)
         .with_context(|| format!("reading back the log {}", plan.out.display()))?;
+    // The supervisor itself, after its last read of the log.
+    used.insert("heliwind".to_owned(), resources(std::process::id()));
     let estimator_latency = std::fs::read_to_string(&latency_path)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
@@ -462,16 +468,51 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
     })
 }
 
+/// What the replay summary takes from a log, gathered in one streaming pass so that memory
+/// does not grow with the flight (8 bytes per estimate for the latency quantiles).
+#[derive(Debug, Clone, Default)]
+pub struct LogDigest {
+    /// Messages per topic.
+    pub counts: BTreeMap<String, usize>,
+    /// Each health topic's last message.
+    pub last_health: BTreeMap<String, Health>,
+    /// The notch filter's status messages (1 Hz).
+    pub notch: Vec<NotchStatus>,
+    /// IMU ingest → arrival at the logger of every estimate that carries its ingest time, ns.
+    pub estimate_latency_ns: Vec<u64>,
+}
+
+impl LogDigest {
+    /// Reads `path` (a log) once.
+    pub fn read(path: &Path) -> Result<Self, CaptureError> {
+        let mut digest = LogDigest::default();
+        // Only these are decoded; every other topic is only counted.
+        let wanted = |topic: &str| {
+            topic.starts_with(topics::HEALTH_PREFIX)
+                || topic == topics::FILTERED_IMU_STATUS.name()
+                || topic == topics::ESTIMATE_WIND.name()
+        };
+        let streamed = stream_capture(path, &wanted, |r| match r.message {
+            AnyMessage::Health(h) => {
+                digest.last_health.insert(r.topic, h);
+            }
+            AnyMessage::NotchStatus(n) => digest.notch.push(n),
+            AnyMessage::WindEstimate(e) if e.ingest_ns > 0 => {
+                digest
+                    .estimate_latency_ns
+                    .push(r.publish_time.saturating_sub(e.ingest_ns));
+            }
+            _ => {}
+        })?;
+        digest.counts = streamed.counts;
+        Ok(digest)
+    }
+}
+
 impl ReplayOutcome {
     /// What the replay lost (see [`losses`]); empty: nothing was lost.
     pub fn losses(&self) -> Vec<String> {
-        let mut last_health: BTreeMap<String, Health> = BTreeMap::new();
-        for r in &self.log.records {
-            if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
-                last_health.insert(r.topic.clone(), h);
-            }
-        }
-        losses(&self.bridge, &self.log.counts(), &last_health)
+        losses(&self.bridge, &self.log.counts, &self.log.last_health)
     }
 }
 
@@ -537,10 +578,10 @@ pub fn require_nothing_lost(outcome: &ReplayOutcome) -> anyhow::Result<()> {
 /// was lost (empty: nothing).
 pub fn summary_json(plan: &ReplayPlan, outcome: &ReplayOutcome) -> serde_json::Value {
     let mut health = serde_json::Map::new();
-    for r in &outcome.log.records {
-        if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
+    for (topic, h) in &outcome.log.last_health {
+        {
             health.insert(
-                r.topic.trim_start_matches(topics::HEALTH_PREFIX).to_owned(),
+                topic.trim_start_matches(topics::HEALTH_PREFIX).to_owned(),
                 serde_json::json!({
                     "received": h.received,
                     "published": h.published,
@@ -568,7 +609,7 @@ pub fn summary_json(plan: &ReplayPlan, outcome: &ReplayOutcome) -> serde_json::V
         "log": plan.out.display().to_string(),
         "vehicle_s": outcome.bridge["vehicle_s"],
         "wall_s": outcome.wall_s,
-        "messages": outcome.log.counts(),
+        "messages": outcome.log.counts,
         "bridge": outcome.bridge,
         "health": health,
         "estimator_latency": outcome.estimator_latency,
@@ -580,7 +621,7 @@ pub fn summary_json(plan: &ReplayPlan, outcome: &ReplayOutcome) -> serde_json::V
 /// Prints the replay summary: messages per topic, drops, rejections, latency.
 pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
     let log = &outcome.log;
-    let counts = log.counts();
+    let counts = &log.counts;
     let vehicle_s = outcome.bridge["vehicle_s"].as_f64().unwrap_or(0.0);
     println!(
         "heliwind replay: {} → {}",
@@ -594,7 +635,7 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
         vehicle_s / outcome.wall_s.max(1e-9)
     );
     println!("  messages per topic in the log:");
-    for (topic, n) in &counts {
+    for (topic, n) in counts {
         println!("    {topic:<28} {n:>8}");
     }
     let rejected = &outcome.bridge["rejected"];
@@ -607,14 +648,8 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             String::new()
         }
     );
-    let mut last_health: BTreeMap<&str, Health> = BTreeMap::new();
-    for r in &log.records {
-        if let heliwind_shared::capture::AnyMessage::Health(h) = r.message {
-            last_health.insert(r.topic.as_str(), h);
-        }
-    }
     println!("  per service (last health): received / dropped / rejected / max latency");
-    for (topic, h) in &last_health {
+    for (topic, h) in &log.last_health {
         println!(
             "    {:<24} {:>8} / {:>4} / {:>4} / {:>8.3} ms",
             topic.trim_start_matches(topics::HEALTH_PREFIX),
@@ -624,7 +659,7 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             h.max_latency_ns as f64 * 1e-6
         );
     }
-    print_vibration(log);
+    print_vibration(&log.notch);
     let l = &outcome.estimator_latency;
     if l.is_object() {
         println!(
@@ -644,17 +679,7 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             r.peak_rss_kib as f64 / 1024.0
         );
     }
-    let mut latencies: Vec<u64> = log
-        .records
-        .iter()
-        .filter(|r| r.topic == topics::ESTIMATE_WIND.name())
-        .filter_map(|r| match r.message {
-            heliwind_shared::capture::AnyMessage::WindEstimate(e) if e.ingest_ns > 0 => {
-                Some(r.publish_time.saturating_sub(e.ingest_ns))
-            }
-            _ => None,
-        })
-        .collect();
+    let mut latencies = log.estimate_latency_ns.clone();
     if !latencies.is_empty() {
         latencies.sort_unstable();
         let q = |p: f64| latencies[((latencies.len() - 1) as f64 * p) as usize] as f64 * 1e-6;
@@ -996,9 +1021,8 @@ fn forward_stderr(stderr: std::process::ChildStderr, last: Arc<Mutex<Option<Stri
 }
 
 /// One line on where the notch filter's lines came from (`/filtered/imu/status`).
-fn print_vibration(log: &Capture) {
-    use heliwind_shared::messages::{NotchStatus, notch_status};
-    let statuses: Vec<NotchStatus> = log.messages(topics::FILTERED_IMU_STATUS.name());
+fn print_vibration(statuses: &[NotchStatus]) {
+    use heliwind_shared::messages::notch_status;
     let (Some(first), Some(last)) = (statuses.first(), statuses.last()) else {
         return;
     };

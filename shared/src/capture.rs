@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{BufReader, BufWriter, Read, Seek, Write};
 use std::path::Path;
 
 use crate::messages::{
@@ -462,26 +462,27 @@ pub fn read_capture(path: &Path) -> Result<Capture, CaptureError> {
 /// record is damage — the MCAP parser would reserve the prefix's length first, so one corrupt
 /// byte could make it allocate gigabytes (found by the fuzz tests). Records other than schemas,
 /// channels and messages are not parsed.
-struct Messages<'a> {
+struct Messages<R: Read> {
     reader: mcap::sans_io::LinearReader,
     channels: mcap::read::ChannelAccumulator<'static>,
-    rest: &'a [u8],
+    source: R,
     past_data_end: bool,
     done: bool,
     /// The metadata records met so far.
     metadata: Vec<MetadataRecord>,
 }
 
-impl<'a> Messages<'a> {
-    fn new(bytes: &'a [u8]) -> Self {
-        let limit = MAX_EXPANSION.saturating_mul(bytes.len() as u64);
+impl<R: Read> Messages<R> {
+    /// The messages of the MCAP file `source`, `len` bytes long.
+    fn new(source: R, len: u64) -> Self {
+        let limit = MAX_EXPANSION.saturating_mul(len);
         let options = mcap::sans_io::LinearReaderOptions::default()
             .with_emit_chunks(false)
             .with_record_length_limit(usize::try_from(limit).unwrap_or(usize::MAX));
         Messages {
             reader: mcap::sans_io::LinearReader::new_with_options(options),
             channels: mcap::read::ChannelAccumulator::default(),
-            rest: bytes,
+            source,
             past_data_end: false,
             done: false,
             metadata: Vec::new(),
@@ -498,10 +499,14 @@ impl<'a> Messages<'a> {
             };
             let (opcode, data) = match event {
                 LinearReadEvent::ReadRequest(need) => {
-                    let n = need.min(self.rest.len());
-                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    let n = loop {
+                        match self.source.read(self.reader.insert(need)) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                            Err(e) => return Some(Err(mcap::McapError::Io(e))),
+                        }
+                    };
                     self.reader.notify_read(n);
-                    self.rest = &self.rest[n..];
                     continue;
                 }
                 LinearReadEvent::Record { opcode, data } => (opcode, data),
@@ -554,7 +559,7 @@ impl<'a> Messages<'a> {
     }
 }
 
-impl Iterator for Messages<'_> {
+impl<R: Read> Iterator for Messages<R> {
     type Item = Result<mcap::Message<'static>, mcap::McapError>;
 
     fn next(&mut self) -> Option<Self::Item> {
@@ -655,27 +660,117 @@ pub fn read_capture_bytes_from(
     file: &str,
     window: std::ops::Range<u64>,
 ) -> Result<(Capture, Option<CaptureError>, u64), CaptureError> {
-    let mut skipped = 0u64;
-    let mut capture = Capture::default();
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(CaptureError::NotMcap {
             file: file.to_owned(),
         });
     }
-    let mut stream = Messages::new(bytes);
+    let mut records = Vec::new();
+    let visited = visit(bytes, bytes.len() as u64, file, window, &|_| true, |r| {
+        records.push(r)
+    })?;
+    let capture = Capture {
+        records,
+        ignored: visited.ignored,
+        metadata: visited.metadata,
+    };
+    Ok((capture, visited.problem, visited.skipped))
+}
+
+/// What a streaming pass over a capture met besides the records it handed over.
+#[derive(Debug, Default)]
+pub struct Streamed {
+    /// Messages per topic, decoded or not.
+    pub counts: BTreeMap<String, usize>,
+    /// Topics with a schema heliwind does not know, and their message counts.
+    pub ignored: BTreeMap<String, usize>,
+    /// The file's metadata records, in file order.
+    pub metadata: Vec<MetadataRecord>,
+}
+
+/// Reads a capture or log one record at a time, handing each message of a topic that `decode`
+/// accepts to `each` in file order (the others are counted, not decoded), with the checks of
+/// [`read_capture`]: any structural or decoding problem is an error, after the records before
+/// it were handed over. Memory does not grow with the file: one chunk is held at a time.
+pub fn stream_capture(
+    path: &Path,
+    decode: &dyn Fn(&str) -> bool,
+    each: impl FnMut(Record),
+) -> Result<Streamed, CaptureError> {
+    let file = path.display().to_string();
+    let io = |error| CaptureError::Io {
+        file: file.clone(),
+        error,
+    };
+    let mut handle = File::open(path).map_err(io)?;
+    let len = handle.metadata().map_err(io)?.len();
+    let mut magic = [0u8; 8];
+    let starts = handle.read_exact(&mut magic).is_ok() && magic.starts_with(mcap::MAGIC);
+    if !starts {
+        return Err(CaptureError::NotMcap { file });
+    }
+    handle.rewind().map_err(io)?;
+    let visited = visit(
+        BufReader::new(handle),
+        len,
+        &file,
+        0..u64::MAX,
+        decode,
+        each,
+    )?;
+    match visited.problem {
+        Some(e) => Err(e),
+        None => Ok(Streamed {
+            counts: visited.counts,
+            ignored: visited.ignored,
+            metadata: visited.metadata,
+        }),
+    }
+}
+
+/// One pass of the reader: each decoded record in `window` to `each`.
+struct Visited {
+    ignored: BTreeMap<String, usize>,
+    metadata: Vec<MetadataRecord>,
+    /// The structural problem the pass stopped at, if any.
+    problem: Option<CaptureError>,
+    skipped: u64,
+    /// Records handed over.
+    records: usize,
+    /// Messages per topic in the window, decoded or not.
+    counts: BTreeMap<String, usize>,
+}
+
+fn visit<R: Read>(
+    source: R,
+    len: u64,
+    file: &str,
+    window: std::ops::Range<u64>,
+    decode: &dyn Fn(&str) -> bool,
+    mut each: impl FnMut(Record),
+) -> Result<Visited, CaptureError> {
+    let mut visited = Visited {
+        ignored: BTreeMap::new(),
+        metadata: Vec::new(),
+        problem: None,
+        skipped: 0,
+        records: 0,
+        counts: BTreeMap::new(),
+    };
+    let mut stream = Messages::new(source, len);
     let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
     let mut expanded: u64 = 0;
-    let expansion_limit = MAX_EXPANSION.saturating_mul(bytes.len() as u64);
+    let expansion_limit = MAX_EXPANSION.saturating_mul(len);
     for item in stream.by_ref() {
         let message = match item {
             Ok(m) => m,
             Err(e) => {
-                let n = capture.records.len();
-                return Ok((capture, Some(mcap_error(file, n, e)), skipped));
+                visited.problem = Some(mcap_error(file, visited.records, e));
+                break;
             }
         };
         if message.log_time < window.start {
-            skipped += 1;
+            visited.skipped += 1;
             continue;
         }
         // `..u64::MAX` is the whole file.
@@ -684,18 +779,14 @@ pub fn read_capture_bytes_from(
         }
         expanded += message.data.len() as u64 + message.channel.topic.len() as u64;
         if expanded > expansion_limit {
-            let n = capture.records.len();
-            return Ok((
-                capture,
-                Some(CaptureError::Mcap {
-                    file: file.to_owned(),
-                    messages: n,
-                    reason: format!(
-                        "its messages decompress to more than {MAX_EXPANSION}× the file's size (corrupt, or built to exhaust memory)"
-                    ),
-                }),
-                skipped,
-            ));
+            visited.problem = Some(CaptureError::Mcap {
+                file: file.to_owned(),
+                messages: visited.records,
+                reason: format!(
+                    "its messages decompress to more than {MAX_EXPANSION}× the file's size (corrupt, or built to exhaust memory)"
+                ),
+            });
+            break;
         }
         let topic = message.channel.topic.clone();
         let index = {
@@ -715,17 +806,26 @@ pub fn read_capture_bytes_from(
                 expected: expected.to_owned(),
             });
         }
+        match visited.counts.get_mut(&topic) {
+            Some(n) => *n += 1,
+            None => {
+                visited.counts.insert(topic.clone(), 1);
+            }
+        }
+        if !decode(&topic) {
+            continue;
+        }
         let Some(schema) = schema_name
             .as_deref()
             .or_else(|| topics::schema_of(&topic))
             .map(str::to_owned)
         else {
-            *capture.ignored.entry(topic).or_insert(0) += 1;
+            *visited.ignored.entry(topic).or_insert(0) += 1;
             continue;
         };
         match AnyMessage::decode(&schema, &message.data) {
             None => {
-                *capture.ignored.entry(topic).or_insert(0) += 1;
+                *visited.ignored.entry(topic).or_insert(0) += 1;
             }
             Some(Err(e)) => {
                 return Err(CaptureError::Decode {
@@ -735,17 +835,20 @@ pub fn read_capture_bytes_from(
                     reason: e.to_string(),
                 });
             }
-            Some(Ok(decoded)) => capture.records.push(Record {
-                topic,
-                log_time: message.log_time,
-                publish_time: message.publish_time,
-                sequence: message.sequence,
-                message: decoded,
-            }),
+            Some(Ok(decoded)) => {
+                visited.records += 1;
+                each(Record {
+                    topic,
+                    log_time: message.log_time,
+                    publish_time: message.publish_time,
+                    sequence: message.sequence,
+                    message: decoded,
+                });
+            }
         }
     }
-    capture.metadata = std::mem::take(&mut stream.metadata);
-    Ok((capture, None, skipped))
+    visited.metadata = std::mem::take(&mut stream.metadata);
+    Ok(visited)
 }
 
 #[cfg(test)]
@@ -772,6 +875,32 @@ mod tests {
             }
         }
         w.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn a_streamed_capture_hands_over_the_decoded_topics_in_order_and_counts_every_topic() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.mcap");
+        std::fs::write(&path, sample_capture()).unwrap();
+        let whole = read_capture(&path).unwrap();
+        let mut handed = Vec::new();
+        let streamed = stream_capture(&path, &|t| t == "/sensors/ins", |r| handed.push(r)).unwrap();
+        assert_eq!(streamed.counts, whole.counts());
+        assert_eq!(
+            streamed.counts,
+            BTreeMap::from([("/sensors/imu".into(), 100), ("/sensors/ins".into(), 25)])
+        );
+        let ins: Vec<Record> = whole.on("/sensors/ins").cloned().collect();
+        assert_eq!(handed, ins);
+
+        // A file that is not MCAP, and one cut short, are errors naming the file.
+        std::fs::write(&path, b"not an mcap file").unwrap();
+        let e = stream_capture(&path, &|_| true, |_| {}).unwrap_err();
+        assert!(matches!(e, CaptureError::NotMcap { .. }), "{e}");
+        let bytes = sample_capture();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+        let e = stream_capture(&path, &|_| true, |_| {}).unwrap_err();
+        assert!(e.to_string().contains("c.mcap"), "{e}");
     }
 
     #[test]
