@@ -31,6 +31,14 @@ const WIND_RANGE: std::ops::RangeInclusive<f64> = -limits::WIND_MPS..=limits::WI
 /// The topic of wind-stats' report.
 pub const WIND_REPORT_TOPIC: &str = topics::WIND_REPORT.name();
 
+/// Every topic the analysis reads (the report decodes no other).
+pub const TOPICS: [&str; 4] = [
+    ESTIMATE_TOPIC,
+    topics::TRUTH_WIND.name(),
+    topics::REFERENCE_ANEMOMETER.name(),
+    WIND_REPORT_TOPIC,
+];
+
 /// The analysis grid's rate is the slowest of this, the estimate's and the reference's, Hz.
 pub const MAX_ANALYSIS_RATE_HZ: f64 = 20.0;
 

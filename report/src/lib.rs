@@ -117,7 +117,7 @@ pub fn run_report(
     reference: ReferenceChoice,
     format: files::PlotFormat,
 ) -> Result<ReportSummary, ReportError> {
-    let capture = heliwind_shared::capture::read_capture(log)?;
+    let capture = heliwind_shared::capture::read_topics(log, &analysis::TOPICS)?;
     let mut analysis =
         analyse_with_curves(&capture, reference).map_err(|source| ReportError::Analysis {
             file: log.display().to_string(),

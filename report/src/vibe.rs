@@ -730,7 +730,7 @@ pub fn run_vibe(
     write_notch: NotchWriter<'_>,
     format: crate::files::PlotFormat,
 ) -> Result<VibeSummary, ReportError> {
-    let cap = heliwind_shared::capture::read_capture(capture)?;
+    let cap = heliwind_shared::capture::read_topics(capture, &[TOPIC, FILTERED_TOPIC])?;
     let name = capture.file_name().map_or_else(
         || capture.display().to_string(),
         |n| n.to_string_lossy().into_owned(),

@@ -728,6 +728,19 @@ pub fn stream_capture(
     }
 }
 
+/// The messages of `topics` only, read in one streaming pass (the others are counted, not
+/// decoded or kept), with the file's metadata: what an analysis of a few topics needs, in a
+/// fraction of [`read_capture`]'s memory.
+pub fn read_topics(path: &Path, topics: &[&str]) -> Result<Capture, CaptureError> {
+    let mut records = Vec::new();
+    let streamed = stream_capture(path, &|t| topics.contains(&t), |r| records.push(r))?;
+    Ok(Capture {
+        records,
+        ignored: streamed.ignored,
+        metadata: streamed.metadata,
+    })
+}
+
 /// One pass of the reader: each decoded record in `window` to `each`.
 struct Visited {
     ignored: BTreeMap<String, usize>,
