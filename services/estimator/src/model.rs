@@ -181,6 +181,12 @@ struct Eval {
     dcm: Matrix3<f64>,
 }
 
+/// `B6·Δu` and `Bh·Δu` of one control vector.
+struct ControlTerms {
+    b6_du: SVector<f64, 6>,
+    bh_du: SVector<f64, 4>,
+}
+
 /// The quasi-nonlinear process and observation model of one vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
@@ -396,7 +402,20 @@ impl Model {
         self.u0
     }
 
+    /// The controls' part of the linear model, `[B6·Δu ; Bh·Δu]`: constant over an RK4 step.
+    fn control_terms(&self, u: &Control) -> ControlTerms {
+        let du = u - self.u0;
+        ControlTerms {
+            b6_du: self.b6 * du,
+            bh_du: self.bh * du,
+        }
+    }
+
     fn eval(&self, x: &State, u: &Control) -> Eval {
+        self.eval_with(x, &self.control_terms(u))
+    }
+
+    fn eval_with(&self, x: &State, terms: &ControlTerms) -> Eval {
         // One sine and cosine per angle for the DCM, gravity and the Euler-angle rates.
         let trig = EulerTrig::of([x[idx::PHI], x[idx::THETA], x[idx::PSI]]);
         let c = dcm_of(&trig);
@@ -412,17 +431,16 @@ impl Model {
             x6[i + 3] = omega[i] - self.x0[i + 3];
         }
         let xh = x.fixed_rows::<4>(idx::FLAP) - self.x0.fixed_rows::<4>(idx::FLAP);
-        let du = u - self.u0;
 
         // Accelerations of the linear model (aerodynamic part), per unit mass/inertia.
-        let acc6 = self.a66a * x6 + self.a6h * xh + self.b6 * du;
+        let acc6 = self.a66a * x6 + self.a6h * xh + terms.b6_du;
         let force = self.force_trim + self.force_scale * Vector3::new(acc6[0], acc6[1], acc6[2]);
         let moment = self.moment_trim + self.inertia * Vector3::new(acc6[3], acc6[4], acc6[5]);
 
         let v_dot = -omega.cross(&v_b) + gravity_of(&trig) + force;
         let omega_dot = self.inertia_inv * (moment - omega.cross(&(self.inertia * omega)));
         let att_dot = euler_rates_of(&trig, &omega);
-        let xh_dot = self.ah6 * x6 + self.ahh * xh + self.bh * du;
+        let xh_dot = self.ah6 * x6 + self.ahh * xh + terms.bh_du;
 
         let mut xdot = State::zeros();
         xdot.fixed_rows_mut::<3>(0).copy_from(&v_dot);
@@ -448,10 +466,12 @@ impl Model {
     /// One classical Runge–Kutta 4 step of `dt_s` seconds with the controls held (the discrete
     /// process Φ of Eq. 45); Ψ of the result is wrapped to (−π, π].
     pub fn step(&self, x: &State, u: &Control, dt_s: f64) -> State {
-        let k1 = self.derivative(x, u);
-        let k2 = self.derivative(&(x + k1 * (0.5 * dt_s)), u);
-        let k3 = self.derivative(&(x + k2 * (0.5 * dt_s)), u);
-        let k4 = self.derivative(&(x + k3 * dt_s), u);
+        let terms = self.control_terms(u);
+        let f = |x: &State| self.eval_with(x, &terms).xdot;
+        let k1 = f(x);
+        let k2 = f(&(x + k1 * (0.5 * dt_s)));
+        let k3 = f(&(x + k2 * (0.5 * dt_s)));
+        let k4 = f(&(x + k3 * dt_s));
         let mut next = x + (k1 + (k2 + k3) * 2.0 + k4) * (dt_s / 6.0);
         next[idx::PSI] = wrap_pi(next[idx::PSI]);
         next
