@@ -268,7 +268,8 @@ fn guarded<const K: usize>(
 
 /// The Cholesky factor of the leading `k × k` block of the symmetric `a`, in place in its
 /// lower triangle, with the diagonal jitter of [`guarded_cholesky`] when it fails. Only the
-/// leading block is read or written.
+/// leading block is read or written. Hand-written because the block's size is known only at
+/// run time: nalgebra factorises a whole fixed-size matrix, or a dynamic one that allocates.
 fn guarded_leading<const K: usize>(
     a: &mut SMatrix<f64, K, K>,
     k: usize,
@@ -927,4 +928,62 @@ fn erfc(x: f64) -> f64 {
     let series = ERFC_CHEBYSHEV.iter().rev().fold(0.0, |acc, c| c + t * acc);
     let ans = t * (-z * z + series).exp();
     if x >= 0.0 { ans } else { 2.0 - ans }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 5 × 5 rank-4 product, pushed `shift` below (or above) semi-definite.
+    fn product(shift: f64) -> SMatrix<f64, 5, 5> {
+        let b = SMatrix::<f64, 5, 4>::from_fn(|i, j| (1.0 + 0.3 * i as f64 + 0.7 * j as f64).sin());
+        b * b.transpose() + SMatrix::identity() * shift
+    }
+
+    #[test]
+    fn the_leading_block_factor_is_nalgebras_and_touches_nothing_else() {
+        let p = product(0.5);
+        let mut a = SMatrix::<f64, 8, 8>::repeat(7.0);
+        a.fixed_view_mut::<5, 5>(0, 0).copy_from(&p);
+        let before = a;
+        assert_eq!(guarded_leading(&mut a, 5, "P"), Ok(0.0));
+        let l = p.cholesky().expect("positive definite").l();
+        for i in 0..8 {
+            for j in 0..8 {
+                if i < 5 && j <= i {
+                    assert!((a[(i, j)] - l[(i, j)]).abs() < 1e-12, "({i}, {j})");
+                } else if i >= 5 || j >= 5 {
+                    assert_eq!(a[(i, j)], before[(i, j)], "({i}, {j}) outside the block");
+                }
+            }
+        }
+        let mut y = SVector::<f64, 8>::from_fn(|i, _| i as f64 + 1.0);
+        forward_substitute(&a, 5, &mut y);
+        let z = SVector::<f64, 5>::from_fn(|i, _| i as f64 + 1.0);
+        let expected = l.solve_lower_triangular(&z).expect("invertible");
+        assert!((y.fixed_rows::<5>(0) - expected).amax() < 1e-12);
+        assert_eq!(y[5], 6.0);
+    }
+
+    #[test]
+    fn the_leading_block_is_repaired_like_the_whole_matrix_or_refused() {
+        let p = product(-1e-11);
+        assert!(
+            p.cholesky().is_none(),
+            "must fail plain for the test to mean anything"
+        );
+        let mut a = SMatrix::<f64, 6, 6>::zeros();
+        a.fixed_view_mut::<5, 5>(0, 0).copy_from(&p);
+        let jitter = guarded_leading(&mut a, 5, "P").expect("repaired");
+        assert!(
+            jitter > 0.0 && jitter < 1e-6 * p.diagonal().amax(),
+            "{jitter}"
+        );
+        let mut b = SMatrix::<f64, 6, 6>::zeros();
+        b.fixed_view_mut::<5, 5>(0, 0).copy_from(&product(-0.1));
+        assert_eq!(
+            guarded_leading(&mut b, 5, "P"),
+            Err(UkfError::NotPositiveDefinite("P"))
+        );
+    }
 }
