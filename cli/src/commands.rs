@@ -330,6 +330,34 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         summary.heading_error_max_deg,
         summary.sustained_speed_mean_kt
     );
+    // What an estimator of this flight must be told (installation facts and the take-off
+    // mass, measured on a real aircraft), when it differs from the vehicle file it was flown on.
+    let flown = scenario.vehicle_as_flown(&vehicle);
+    let mut differs = Vec::new();
+    if flown.mass.current_kg != vehicle.mass.current_kg {
+        differs.push(format!(
+            "[mass] current_kg = {:.1} (the file: {:.1})",
+            flown.mass.current_kg, vehicle.mass.current_kg
+        ));
+    }
+    if flown.imu_offset_m != vehicle.imu_offset_m {
+        differs.push(format!(
+            "[imu] offset_m = {:?} (the file: {:?})",
+            flown.imu_offset_m, vehicle.imu_offset_m
+        ));
+    }
+    if flown.delay_s != vehicle.delay_s {
+        differs.push(format!(
+            "[linear] delay_s = {:?} (the file: {:?})",
+            flown.delay_s, vehicle.delay_s
+        ));
+    }
+    if !differs.is_empty() {
+        println!(
+            "  replay it with a vehicle file as flown: {}",
+            differs.join("; ")
+        );
+    }
     Ok(())
 }
 /// A report error caused by the input (an unreadable log, a missing topic) is the user's: exit 2.

@@ -329,3 +329,43 @@ fn a_bad_pipeline_configuration_is_refused_naming_the_users_file() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn heliwind_sim_says_what_the_vehicle_file_as_flown_must_hold() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("harsh.mcap");
+    let ran = run_bounded(
+        &bin("heliwind"),
+        &[p("sim"), p("harsh"), p("--minutes"), p("0.1"), p("--out"), &out],
+        Duration::from_secs(60),
+    );
+    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    for needle in [
+        "vehicle file as flown",
+        "[mass] current_kg = 60.0 (the file: 50.0)",
+        "[imu] offset_m = [-0.1, 0.05, 0.25]",
+        "[linear] delay_s = [0.02, 0.02, 0.02, 0.02]",
+    ] {
+        assert!(ran.stdout.contains(needle), "`{needle}` in {}", ran.stdout);
+    }
+    // The flight of the vehicle file itself needs nothing more.
+    let vehicle = dir.path().join("as-flown.toml");
+    let text = std::fs::read_to_string(data("r50-60kg.toml")).unwrap();
+    std::fs::write(&vehicle, text).unwrap();
+    let ran = run_bounded(
+        &bin("heliwind"),
+        &[
+            p("sim"),
+            p("model-consistent"),
+            p("--minutes"),
+            p("0.1"),
+            p("--vehicle"),
+            &vehicle,
+            p("--out"),
+            &out,
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    assert!(!ran.stdout.contains("as flown"), "{}", ran.stdout);
+}
