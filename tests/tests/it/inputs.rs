@@ -336,7 +336,14 @@ fn heliwind_sim_says_what_the_vehicle_file_as_flown_must_hold() {
     let out = dir.path().join("harsh.mcap");
     let ran = run_bounded(
         &bin("heliwind"),
-        &[p("sim"), p("harsh"), p("--minutes"), p("0.1"), p("--out"), &out],
+        &[
+            p("sim"),
+            p("harsh"),
+            p("--minutes"),
+            p("0.1"),
+            p("--out"),
+            &out,
+        ],
         Duration::from_secs(60),
     );
     assert_eq!(ran.code, Some(0), "{}", ran.output());
