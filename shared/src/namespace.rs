@@ -166,29 +166,48 @@ pub const ORPHAN_AGE: std::time::Duration = std::time::Duration::from_secs(1);
 /// segment readable once it is initialised), older than [`ORPHAN_AGE`]. iceoryx2 0.10 waits
 /// without a timeout for such a segment to be sized when it opens it — in the dead-node cleanup
 /// every node creation runs — so one of them would hang every later start of the namespace.
-/// Returns how many were removed.
+/// Returns how many were removed. A younger candidate is left alone: it may be a segment a live
+/// process is creating right now (see [`remove_namespace_files`], which waits for it).
 pub fn remove_orphaned_segments(namespace: &str) -> Result<usize, IpcError> {
-    use std::os::unix::fs::PermissionsExt as _;
     let prefix = namespace_prefix(namespace)?;
+    Ok(remove_orphans_older_than(&prefix, ORPHAN_AGE).0)
+}
+
+/// Removes the half-created segments (see [`remove_orphaned_segments`]) at least `age` old, and
+/// says how long the youngest other candidate still needs to reach it.
+fn remove_orphans_older_than(
+    prefix: &str,
+    age: std::time::Duration,
+) -> (usize, Option<std::time::Duration>) {
+    use std::os::unix::fs::PermissionsExt as _;
     let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
-        return Ok(0);
+        return (0, None);
     };
     let now = std::time::SystemTime::now();
     let mut removed = 0;
+    let mut young: Option<std::time::Duration> = None;
     for e in entries.flatten() {
         let name = e.file_name();
         let Some(name) = name.to_str() else { continue };
         let Ok(meta) = e.metadata() else { continue };
-        let orphaned = belongs(name, &prefix)
+        let candidate = belongs(name, prefix)
             && meta.is_file()
             && meta.len() == 0
-            && meta.permissions().mode() & 0o400 == 0
-            && meta
-                .modified()
-                .ok()
-                .and_then(|t| now.duration_since(t).ok())
-                .is_some_and(|age| age >= ORPHAN_AGE);
-        if orphaned && std::fs::remove_file(e.path()).is_ok() {
+            && meta.permissions().mode() & 0o400 == 0;
+        if !candidate {
+            continue;
+        }
+        let since = meta
+            .modified()
+            .ok()
+            .and_then(|t| now.duration_since(t).ok())
+            .unwrap_or_default();
+        if since < age {
+            let left = age - since;
+            young = Some(young.map_or(left, |y| y.max(left)));
+            continue;
+        }
+        if std::fs::remove_file(e.path()).is_ok() {
             tracing::warn!(
                 segment = name,
                 "removed a segment a killed process left half-created"
@@ -196,7 +215,7 @@ pub fn remove_orphaned_segments(namespace: &str) -> Result<usize, IpcError> {
             removed += 1;
         }
     }
-    Ok(removed)
+    (removed, young)
 }
 
 /// The global management segment of the namespace with `prefix`, in `/dev/shm`.
@@ -279,8 +298,15 @@ pub fn remove_namespace_files(
 ) -> Result<Cleaned, IpcError> {
     let config = namespace_config(namespace, iox2_config)?;
     let prefix = namespace_prefix(namespace)?;
-    // Before iceoryx2's cleanup, which would wait on them for good.
-    remove_orphaned_segments(namespace)?;
+    // Before iceoryx2's cleanup, which would wait on them for good. A candidate younger than
+    // ORPHAN_AGE (a service killed a moment ago, as when a run has just ended) is waited for
+    // until it is that old — at most ORPHAN_AGE, and only when one exists — and then removed if
+    // it still is one; a live creator sizes its segment long before.
+    let (_, young) = remove_orphans_older_than(&prefix, ORPHAN_AGE);
+    if let Some(wait) = young {
+        std::thread::sleep(wait);
+        remove_orphans_older_than(&prefix, ORPHAN_AGE);
+    }
     let mut cleaned = Cleaned {
         dead_nodes: remove_stale_resources(&config),
         ..Cleaned::default()

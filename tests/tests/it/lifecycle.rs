@@ -389,6 +389,24 @@ fn a_segment_half_created_by_a_killed_process_neither_hangs_a_start_nor_outlives
     assert_eq!(stuck.wait_timeout(Duration::from_secs(5)), Ok(Some(0)));
 }
 
+#[test]
+fn heliwind_clean_right_after_a_kill_waits_for_the_young_half_created_segment_and_removes_it() {
+    // As when a run has just ended with a service killed while it created a segment: the
+    // segment is younger than ORPHAN_AGE. iceoryx2's cleanup would wait on it for good; clean
+    // waits until it is old enough (at most ORPHAN_AGE) and removes it, then everything else.
+    let ns = unique_namespace("young");
+    let segment = leave_a_half_created_segment(&ns, Duration::ZERO);
+    let _aged = AgeOnDrop(segment.clone());
+    let clean = run_bounded(
+        &bin("heliwind"),
+        &["clean", "--namespace", &ns],
+        Duration::from_secs(20),
+    );
+    assert_eq!(clean.code, Some(0), "{}", clean.output());
+    assert!(!segment.exists(), "the half-created segment is still there");
+    assert_eq!(files_of(&ns), Vec::<PathBuf>::new(), "{}", clean.output());
+}
+
 /// Ages a half-created segment when dropped, so that the namespace's removal takes it.
 struct AgeOnDrop(PathBuf);
 
