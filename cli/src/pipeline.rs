@@ -455,6 +455,18 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
         .with_context(|| format!("reading back the log {}", plan.out.display()))?;
     // The supervisor itself, after its last read of the log.
     used.insert("heliwind".to_owned(), resources(std::process::id()));
+    // sensor-bridge ended on its own: its summary says what it used.
+    if let (Some(cpu_s), Some(peak_rss_kib)) =
+        (bridge["cpu_s"].as_f64(), bridge["peak_rss_kib"].as_u64())
+    {
+        used.insert(
+            "sensor-bridge".to_owned(),
+            Resources {
+                cpu_s,
+                peak_rss_kib,
+            },
+        );
+    }
     let estimator_latency = std::fs::read_to_string(&latency_path)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())

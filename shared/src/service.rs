@@ -25,6 +25,23 @@ use crate::ipc::{
 };
 use crate::pacing::Acknowledger;
 
+/// CPU time (user + system, s) and peak resident set size (KiB) of this process so far, from
+/// `getrusage(RUSAGE_SELF)`: what a service that ends on its own reports in its summary, since
+/// its supervisor cannot read `/proc` after the exit.
+pub fn own_usage() -> (f64, u64) {
+    // SAFETY: getrusage writes only into the zeroed struct it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: RUSAGE_SELF with a valid pointer.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return (0.0, 0);
+    }
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    (
+        seconds(usage.ru_utime) + seconds(usage.ru_stime),
+        u64::try_from(usage.ru_maxrss).unwrap_or(0),
+    )
+}
+
 /// A service binary's `main`: telemetry, the signal handler, then `run`, its error mapped to
 /// the contract's exit status.
 pub fn main(args: &ServiceArgs, run: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {

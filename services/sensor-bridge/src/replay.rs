@@ -263,6 +263,7 @@ pub fn publish(
     let total = published.values().sum::<u64>();
     let first_t = stream.samples.first().map_or(0, |s| s.message.t_ns());
     let last_t = stream.samples.last().map_or(0, |s| s.message.t_ns());
+    let (cpu_s, peak_rss_kib) = heliwind_shared::service::own_usage();
     Ok(serde_json::json!({
         "capture": opts.capture.display().to_string(),
         "published": published,
@@ -277,6 +278,8 @@ pub fn publish(
         "last_imu_t_ns": stream.last_imu_t_ns,
         "wall_s": started.elapsed().as_secs_f64(),
         "vehicle_s": last_t.saturating_sub(first_t) as f64 * 1e-9,
+        "cpu_s": cpu_s,
+        "peak_rss_kib": peak_rss_kib,
     }))
 }
 
