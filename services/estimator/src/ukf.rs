@@ -48,7 +48,7 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -236,40 +236,20 @@ pub fn guarded_cholesky<const K: usize>(
     a: &SMatrix<f64, K, K>,
     what: &'static str,
 ) -> Result<CholeskyFactor<K>, UkfError> {
-    let (chol, jitter) = guarded(a, what)?;
-    Ok(CholeskyFactor {
-        l: chol.l(),
-        jitter,
-    })
-}
-
-fn guarded<const K: usize>(
-    a: &SMatrix<f64, K, K>,
-    what: &'static str,
-) -> Result<(Cholesky<f64, Const<K>>, f64), UkfError> {
     finite(a, what)?;
-    let sym = symmetrised(a);
-    if let Some(chol) = sym.cholesky() {
-        return Ok((chol, 0.0));
-    }
-    let scale = sym.diagonal().amax().max(f64::MIN_POSITIVE);
-    for step in JITTER_STEPS {
-        let jitter = step * scale;
-        let mut m = sym;
-        for i in 0..K {
-            m[(i, i)] += jitter;
-        }
-        if let Some(chol) = m.cholesky() {
-            return Ok((chol, jitter));
-        }
-    }
-    Err(UkfError::NotPositiveDefinite(what))
+    let mut l = symmetrised(a);
+    let jitter = guarded_leading(&mut l, K, what)?;
+    // The factor is the lower triangle; the upper one still holds the matrix.
+    l.fill_upper_triangle(0.0, 1);
+    Ok(CholeskyFactor { l, jitter })
 }
 
 /// The Cholesky factor of the leading `k × k` block of the symmetric `a`, in place in its
-/// lower triangle, with the diagonal jitter of [`guarded_cholesky`] when it fails. Only the
-/// leading block is read or written. Hand-written because the block's size is known only at
-/// run time: nalgebra factorises a whole fixed-size matrix, or a dynamic one that allocates.
+/// lower triangle; when it fails, retried with `ε · max|aᵢᵢ|` added to the diagonal for ε in
+/// [`JITTER_STEPS`]. Only the leading block is read or written. The one guarded factorisation
+/// of the filter (the whole `P` through [`guarded_cholesky`], the active rows of `P_z` in the
+/// update); hand-written because the block's size is known only at run time: nalgebra
+/// factorises a whole fixed-size matrix, or a dynamic one that allocates.
 fn guarded_leading<const K: usize>(
     a: &mut SMatrix<f64, K, K>,
     k: usize,
@@ -645,7 +625,7 @@ impl<const N: usize, const S: usize, const M: usize> Ukf<N, S, M> {
     /// Restarts at `(x, p)` (angle states wrapped); on `Err` the filter is unchanged.
     pub fn reset(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>) -> Result<(), UkfError> {
         finite(&x, "state X")?;
-        guarded(&p, "state covariance P")?;
+        guarded_cholesky(&p, "state covariance P")?;
         self.x = self.wrapped_state(x);
         self.p = symmetrised(&p);
         self.propagated = None;
