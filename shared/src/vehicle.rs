@@ -71,6 +71,8 @@ pub mod limits {
     pub const TRIM_SPEED_MPS: f64 = 150.0;
     /// Largest trim body rate, rad/s.
     pub const TRIM_RATE_RADPS: f64 = 10.0;
+    /// Longest gust-model time constant (`[gust] tau_s`), s.
+    pub const GUST_TAU_S: f64 = 10.0;
 }
 
 /// Base and current mass (the paper's m and m_c, Eq. 18).
@@ -137,6 +139,77 @@ impl Rotor {
     }
 }
 
+/// Number of gust-model states `[u_g v_g q_g r_g]` (the paper's Eqs. 46–47).
+pub const GUST_STATES: usize = 4;
+/// Rows of the gust coupling M_g: the force and moment rows `[u v w p q r]` of the model.
+pub const GUST_COUPLING_ROWS: usize = 6;
+
+/// The paper's dynamic gust model (method.md §7, Eqs. 46–53), the `[gust]` table: the gust
+/// states `[u_g v_g q_g r_g]` follow the body wind `V_wind = [U_w V_w W_w]` through
+///
+/// ```text
+/// τ_ug u̇_g = −u_g − U_w                      τ_vg v̇_g = −v_g − V_w          (Eq. 46)
+/// τ_qg q̇_g = −q_g − k_qg^ug u̇_g              τ_rg ṙ_g = −r_g − k_rg^vg v̇_g   (Eqs. 47, 49)
+/// ```
+///
+/// and reach the helicopter's force and moment rows as
+/// `ẋ_{u..r} = (the model as without the table) + A_q q_g + A_r r_g − M_g ẋ_g` (Eqs. 48–50).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Gust {
+    /// τ_ug τ_vg τ_qg τ_rg, s.
+    pub tau_s: [f64; GUST_STATES],
+    /// k_qg^ug: how u̇_g drives q_g, rad·s/m.
+    pub k_qg_ug: f64,
+    /// k_rg^vg: how v̇_g drives r_g, rad·s/m.
+    pub k_rg_vg: f64,
+    /// M_g (Eq. 63): rows `[u v w p q r]`, columns `[u̇_g v̇_g q̇_g ṙ_g]`, SI.
+    pub m_g: [[f64; GUST_STATES]; GUST_COUPLING_ROWS],
+}
+
+impl Gust {
+    /// The values the paper identified for its BE-50E helicopter (Table 3 and Eq. 63); not the
+    /// R-50's, but a setting with a truth for the simulator and the identification.
+    pub const PAPER_TABLE_3: Gust = Gust {
+        tau_s: [0.189, 0.306, 0.190, 0.175],
+        k_qg_ug: 0.029,
+        k_rg_vg: -0.313,
+        m_g: [
+            [0.004, 0.055, 0.0, -0.007],
+            [0.0, 0.122, 0.0, -0.47],
+            [0.067, 0.0, 0.623, 0.0],
+            [0.0, 0.0, 0.0, 0.0],
+            [0.023, 0.0, 0.456, -0.325],
+            [0.0, 0.0, 0.0, 0.0],
+        ],
+    };
+
+    /// The `[gust]` table of a vehicle file holding these values (every number in the shortest
+    /// form that reads back exactly).
+    pub fn to_toml(&self) -> String {
+        let list = |values: &[f64]| {
+            let items: Vec<String> = values.iter().map(|v| format!("{v:?}")).collect();
+            format!("[{}]", items.join(", "))
+        };
+        let rows: Vec<String> = self
+            .m_g
+            .iter()
+            .zip(["u", "v", "w", "p", "q", "r"])
+            .map(|(row, name)| format!("    {},   # {name}\n", list(row)))
+            .collect();
+        format!(
+            "[gust]                       # the dynamic gust model (method.md §7, Eqs. 46–53)\n\
+             tau_s = {}   # τ_ug τ_vg τ_qg τ_rg, s\n\
+             k_qg_ug = {:?}\n\
+             k_rg_vg = {:?}\n\
+             m_g = [                      # rows u v w p q r, columns u̇_g v̇_g q̇_g ṙ_g\n{}]\n",
+            list(&self.tau_s),
+            self.k_qg_ug,
+            self.k_rg_vg,
+            rows.concat()
+        )
+    }
+}
+
 /// A validated vehicle-model file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vehicle {
@@ -160,6 +233,8 @@ pub struct Vehicle {
     pub rotor: Option<Rotor>,
     /// How the autopilot reports the inputs over MAVLink, if given ([`mavlink`]).
     pub mavlink: Option<MavlinkMap>,
+    /// The dynamic gust model, if given (method.md §7).
+    pub gust: Option<Gust>,
     /// A (13×13), row-major, SI.
     pub a: [[f64; STATES]; STATES],
     /// B (13×4), row-major, SI per control unit.
@@ -181,6 +256,7 @@ struct RawVehicle {
     trim_current: Option<RawTrim>,
     rotor: Option<RawRotor>,
     mavlink: Option<RawMavlink>,
+    gust: Option<RawGust>,
     linear: RawLinear,
 }
 
@@ -225,6 +301,15 @@ struct RawRotor {
     main_rpm: f64,
     blades: u32,
     tail_gear_ratio: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGust {
+    tau_s: Vec<f64>,
+    k_qg_ug: f64,
+    k_rg_vg: f64,
+    m_g: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -385,8 +470,9 @@ impl Vehicle {
             }
         };
         let mavlink = raw.mavlink.map(|m| m.validate(file)).transpose()?;
-        let a = matrix::<STATES>(file, "linear.a", &raw.linear.a)?;
-        let b = matrix::<CONTROLS>(file, "linear.b", &raw.linear.b)?;
+        let gust = raw.gust.as_ref().map(|g| gust_of(file, g)).transpose()?;
+        let a = matrix::<STATES, STATES>(file, "linear.a", &raw.linear.a)?;
+        let b = matrix::<STATES, CONTROLS>(file, "linear.b", &raw.linear.b)?;
         let delay_s = fixed::<CONTROLS>(file, "linear.delay_s", &raw.linear.delay_s)?;
         if let Some(i) = delay_s.iter().position(|d| *d < 0.0) {
             return Err(ConfigError::invalid(
@@ -413,6 +499,7 @@ impl Vehicle {
             trim_current,
             rotor,
             mavlink,
+            gust,
             a,
             b,
             delay_s,
@@ -491,19 +578,19 @@ fn fixed<const N: usize>(file: &str, key: &str, values: &[f64]) -> Result<[f64; 
     Ok(out)
 }
 
-fn matrix<const C: usize>(
+fn matrix<const R: usize, const C: usize>(
     file: &str,
     key: &str,
     rows: &[Vec<f64>],
-) -> Result<[[f64; C]; STATES], ConfigError> {
-    if rows.len() != STATES {
+) -> Result<[[f64; C]; R], ConfigError> {
+    if rows.len() != R {
         return Err(ConfigError::invalid(
             file,
             key,
-            format!("needs {STATES} rows, got {}", rows.len()),
+            format!("needs {R} rows, got {}", rows.len()),
         ));
     }
-    let mut out = [[0.0; C]; STATES];
+    let mut out = [[0.0; C]; R];
     for (i, row) in rows.iter().enumerate() {
         if row.len() != C {
             return Err(ConfigError::invalid(
@@ -533,6 +620,25 @@ fn matrix<const C: usize>(
         out[i].copy_from_slice(row);
     }
     Ok(out)
+}
+
+fn gust_of(file: &str, raw: &RawGust) -> Result<Gust, ConfigError> {
+    let tau_s = fixed::<GUST_STATES>(file, "gust.tau_s", &raw.tau_s)?;
+    for (i, tau) in tau_s.iter().enumerate() {
+        bounded(
+            file,
+            &format!("gust.tau_s[{i}]"),
+            *tau,
+            limits::GUST_TAU_S,
+            "s",
+        )?;
+    }
+    Ok(Gust {
+        tau_s,
+        k_qg_ug: finite(file, "gust.k_qg_ug", raw.k_qg_ug)?,
+        k_rg_vg: finite(file, "gust.k_rg_vg", raw.k_rg_vg)?,
+        m_g: matrix::<GUST_COUPLING_ROWS, GUST_STATES>(file, "gust.m_g", &raw.m_g)?,
+    })
 }
 
 fn trim_of(file: &str, key: &str, raw: &RawTrim) -> Result<Trim, ConfigError> {
@@ -673,6 +779,64 @@ mod tests {
                 "{to}: the message must give the limit `{limit}`: {text}"
             );
         }
+    }
+
+    #[test]
+    fn a_gust_table_reads_back_exactly_and_is_optional() {
+        assert_eq!(Vehicle::default_r50().unwrap().gust, None);
+        let text = format!("{DEFAULT_VEHICLE_TOML}\n{}", Gust::PAPER_TABLE_3.to_toml());
+        let v = Vehicle::from_toml_str(&text, "v.toml").unwrap();
+        assert_eq!(v.gust, Some(Gust::PAPER_TABLE_3));
+    }
+
+    #[test]
+    fn a_bad_gust_table_is_refused_naming_the_key() {
+        let table = Gust::PAPER_TABLE_3.to_toml();
+        let cases = [
+            (
+                "tau_s = [0.189,",
+                "tau_s = [-0.189,",
+                "gust.tau_s[0]",
+                "positive",
+            ),
+            (
+                "tau_s = [0.189,",
+                "tau_s = [18.9,",
+                "gust.tau_s[0]",
+                "limit is 10 s",
+            ),
+            (
+                "tau_s = [0.189, ",
+                "tau_s = [",
+                "gust.tau_s",
+                "needs 4 numbers",
+            ),
+            (
+                "    [0.0, 0.0, 0.0, 0.0],   # r\n",
+                "",
+                "gust.m_g",
+                "needs 6 rows",
+            ),
+            (
+                "k_rg_vg = -0.313",
+                "k_rg_vg = nan",
+                "gust.k_rg_vg",
+                "finite",
+            ),
+        ];
+        for (from, to, key, reason) in cases {
+            assert!(table.contains(from), "no `{from}` in {table}");
+            let text = format!("{DEFAULT_VEHICLE_TOML}\n{}", table.replacen(from, to, 1));
+            let err = Vehicle::from_toml_str(&text, "v.toml").expect_err(to);
+            assert_eq!(err.key(), Some(key), "{to}: {err}");
+            assert!(err.to_string().contains(reason), "{to}: {err}");
+        }
+        let missing = format!(
+            "{DEFAULT_VEHICLE_TOML}\n{}",
+            table.replacen("k_qg_ug = 0.029\n", "", 1)
+        );
+        let err = Vehicle::from_toml_str(&missing, "v.toml").unwrap_err();
+        assert!(err.to_string().contains("k_qg_ug"), "{err}");
     }
 
     #[test]
