@@ -38,8 +38,14 @@
 //! type, [`StateModel::Paper`]) is the paper's filter; `WindFilter<19, 39>`
 //! ([`StateModel::AccelBias`]) adds the accelerometer biases `[b_ax b_ay b_az]` (body FRD,
 //! m/s², states 16–18) as random walks: the accelerometer rows predict `a + b`, nothing else
-//! sees them. [`AnyFilter`] holds either, as the configuration says. A re-initialisation (a
-//! gap, or a numerical failure) keeps the wind and the bias states with their covariance.
+//! sees them. A vehicle with a `[gust]` table adds the gust model's `[u_g v_g q_g r_g]`
+//! (method.md §7) right after the paper's 16 (`WindFilter<20, 41>`, or `<23, 47>` with the
+//! biases, which then start at [`N_GUST`]): they follow the body wind by Eqs. 46–47 and
+//! reach the force, moment and flapping rows by Eqs. 48–50; their initial 1σ and process
+//! noise are those of the state each stands for (the horizontal wind for u_g, v_g; the pitch
+//! and yaw rates for q_g, r_g). [`AnyFilter`] holds whichever the configuration and the vehicle
+//! say. A re-initialisation (a gap, or a numerical failure) keeps the wind, the gust and the
+//! bias states with their covariance.
 //!
 //! Pure algorithm: no messages, no clock, no logging; no heap allocation after construction.
 
@@ -49,8 +55,8 @@ use thiserror::Error;
 
 use crate::config::{FilterConfig, GROUPS, Gate, Group, StateModel};
 use crate::model::{
-    AeroOutputs, Control, MassForm, Model, ModelError, N, NZ, Observation, State,
-    dcm_inertial_to_body, idx, wrap_pi, zidx,
+    AeroOutputs, Control, GustState, MassForm, Model, ModelError, N, N_GUST, NG, NZ, Observation,
+    State, dcm_inertial_to_body, idx, wrap_pi, zidx,
 };
 use crate::ukf::{
     MeasurementModel, ProcessModel, Ukf, UkfConfig, UkfError, index_mask, sigma_count,
@@ -58,14 +64,21 @@ use crate::ukf::{
 
 /// Number of sigma points of the paper's filter, 2n + 1.
 pub const S: usize = sigma_count(N);
-/// First of the accelerometer-bias states `[b_ax b_ay b_az]` (body FRD, m/s²).
+/// First of the accelerometer-bias states `[b_ax b_ay b_az]` (body FRD, m/s²) of a vehicle
+/// without the gust model; with it they follow the gust states, at [`N_GUST`].
 pub const ACCEL_BIAS: usize = N;
 /// Number of states of the accelerometer-bias model.
 pub const N_ACCEL_BIAS: usize = N + 3;
 /// Number of sigma points of the accelerometer-bias model.
 pub const S_ACCEL_BIAS: usize = sigma_count(N_ACCEL_BIAS);
+/// Number of sigma points of the paper's filter with the gust model.
+pub const S_GUST: usize = sigma_count(N_GUST);
+/// Number of states of the accelerometer-bias model with the gust model.
+pub const N_GUST_ACCEL_BIAS: usize = N_GUST + 3;
+/// Number of sigma points of the accelerometer-bias model with the gust model.
+pub const S_GUST_ACCEL_BIAS: usize = sigma_count(N_GUST_ACCEL_BIAS);
 /// The largest augmented state any model has.
-pub const MAX_STATES: usize = N_ACCEL_BIAS;
+pub const MAX_STATES: usize = N_GUST_ACCEL_BIAS;
 
 /// Physical bounds of a sane estimate; beyond them the filter has diverged and restarts.
 const MAX_SPEED_MPS: f64 = 150.0;
@@ -82,16 +95,35 @@ fn head<const K: usize>(x: &SVector<f64, K>) -> State {
     State::from_fn(|i, _| x[i])
 }
 
-// The model on any augmented state whose first 16 entries are the paper's: the extra states
-// are constant parameters (random walks through Q); accelerometer biases, when present, add to
-// the predicted specific force.
+/// The paper's 16 states and the gust states of an augmented state (zero past `K`).
+fn gust_head<const K: usize>(x: &SVector<f64, K>) -> GustState {
+    GustState::from_fn(|i, _| if i < K { x[i] } else { 0.0 })
+}
+
+/// Where the accelerometer biases of a `K`-state filter on `model` start, if it has them.
+fn accel_bias_index<const K: usize>(model: &Model) -> Option<usize> {
+    let first = N + model.gust_states();
+    (K >= first + 3).then_some(first)
+}
+
+// The model on any augmented state whose first 16 entries are the paper's, followed by the
+// gust states when the vehicle has the gust model: the states after those are constant
+// parameters (random walks through Q); accelerometer biases, when present, add to the
+// predicted specific force.
 impl<const K: usize> ProcessModel<K> for Model {
     type Input = Control;
     fn propagate(&self, x: &SVector<f64, K>, u: &Control, dt_s: f64) -> SVector<f64, K> {
-        let next = self.step(&head(x), u, dt_s);
         let mut out = *x;
-        for i in 0..N {
-            out[i] = next[i];
+        if self.gust_states() > 0 {
+            let next = self.step_gust(&gust_head(x), u, dt_s);
+            for i in 0..N_GUST.min(K) {
+                out[i] = next[i];
+            }
+        } else {
+            let next = self.step(&head(x), u, dt_s);
+            for i in 0..N {
+                out[i] = next[i];
+            }
         }
         out
     }
@@ -100,10 +132,14 @@ impl<const K: usize> ProcessModel<K> for Model {
 impl<const K: usize> MeasurementModel<K, NZ> for Model {
     type Input = Control;
     fn measure(&self, x: &SVector<f64, K>, u: &Control) -> Observation {
-        let mut z = self.observe(&head(x), u);
-        if K >= N_ACCEL_BIAS {
+        let mut z = if self.gust_states() > 0 {
+            self.observe_gust(&gust_head(x), u)
+        } else {
+            self.observe(&head(x), u)
+        };
+        if let Some(first) = accel_bias_index::<K>(self) {
             for k in 0..3 {
-                z[zidx::ACCEL + k] += x[ACCEL_BIAS + k];
+                z[zidx::ACCEL + k] += x[first + k];
             }
         }
         z
@@ -119,7 +155,8 @@ pub enum FilterError {
     /// The UKF rejects the configuration.
     #[error("unscented Kalman filter: {0}")]
     Ukf(#[from] UkfError),
-    /// The configuration's state model has another number of states than this filter.
+    /// The configuration's state model (with the vehicle's gust states) has another number
+    /// of states than this filter.
     #[error("the configuration's model has {wanted} states, this filter {have}")]
     StateCount {
         /// States the configuration asks for.
@@ -243,15 +280,16 @@ impl WindFilter {
 
 impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
     /// Builds the filter for `vehicle` when `config`'s state model has `NA` states.
+    /// The vehicle's gust-model states, when it has a `[gust]` table, follow the paper's 16.
     pub fn build(
         vehicle: &Vehicle,
         config: &FilterConfig,
     ) -> Result<WindFilter<NA, SA>, FilterError> {
-        let wanted = config.state_model.states();
+        let model = Model::new(vehicle, config.mass_form)?;
+        let wanted = config.state_model.states() + model.gust_states();
         if wanted != NA {
             return Err(FilterError::StateCount { wanted, have: NA });
         }
-        let model = Model::new(vehicle, config.mass_form)?;
         let ukf_config = UkfConfig::<NA, NZ> {
             sigma_set: config.sigma_set,
             measurement_sigmas: config.measurement_sigmas,
@@ -264,10 +302,21 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
             initial_std[i] = config.initial_std[i];
             noise[i] = config.process_noise_per_sqrt_s[i];
         }
-        if NA >= N_ACCEL_BIAS {
+        if model.gust_states() > 0 {
+            // u_g, v_g settle at −(the body wind), q_g and r_g act as pitch and yaw rates: each
+            // is as uncertain, and varies as fast, as the state it stands for.
+            for (k, like) in [idx::WIND, idx::WIND, idx::P + 1, idx::P + 2]
+                .into_iter()
+                .enumerate()
+            {
+                initial_std[idx::GUST + k] = config.initial_std[like];
+                noise[idx::GUST + k] = config.process_noise_per_sqrt_s[like];
+            }
+        }
+        if let Some(first) = accel_bias_index::<NA>(&model) {
             for k in 0..3 {
-                initial_std[ACCEL_BIAS + k] = config.accel_bias_std_mps2[k];
-                noise[ACCEL_BIAS + k] = config.accel_bias_per_sqrt_s[k];
+                initial_std[first + k] = config.accel_bias_std_mps2[k];
+                noise[first + k] = config.accel_bias_per_sqrt_s[k];
             }
         }
         let p0 = SMatrix::from_diagonal(&initial_std.component_mul(&initial_std));
@@ -342,9 +391,18 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
 
     /// The estimated accelerometer bias, body FRD, m/s² (`None` without bias states).
     pub fn accel_bias_mps2(&self) -> Option<Vector3<f64>> {
-        (NA >= N_ACCEL_BIAS).then(|| {
+        accel_bias_index::<NA>(&self.model).map(|first| {
             let x = self.ukf.x();
-            Vector3::new(x[ACCEL_BIAS], x[ACCEL_BIAS + 1], x[ACCEL_BIAS + 2])
+            Vector3::new(x[first], x[first + 1], x[first + 2])
+        })
+    }
+
+    /// The gust-model states `[u_g v_g q_g r_g]` (m/s, m/s, rad/s, rad/s; `None` for a
+    /// vehicle without the gust model).
+    pub fn gust_states(&self) -> Option<[f64; NG]> {
+        (self.model.gust_states() > 0).then(|| {
+            let x = self.ukf.x();
+            std::array::from_fn(|k| x[idx::GUST + k])
         })
     }
 
@@ -369,7 +427,11 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
 
     /// Aerodynamic force and moment, body wind and air-relative velocity of the estimate.
     pub fn outputs(&self, controls: &Control) -> AeroOutputs {
-        self.model.outputs(&head(self.ukf.x()), controls)
+        if self.model.gust_states() > 0 {
+            self.model.outputs_gust(&gust_head(self.ukf.x()), controls)
+        } else {
+            self.model.outputs(&head(self.ukf.x()), controls)
+        }
     }
 
     /// Initialises from an INS and an IMU sample (the paper's step 1) with the wind at zero
@@ -645,6 +707,9 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
             .diagonal()
             .iter()
             .all(|v| v.is_finite() && *v > 0.0 && *v < MAX_VARIANCE);
+        let gust_ok = self.model.gust_states() == 0
+            || (x[idx::GUST].hypot(x[idx::GUST + 1]) <= MAX_WIND_MPS
+                && x[idx::GUST + 2].hypot(x[idx::GUST + 3]) <= MAX_RATE_RADPS);
         variances_ok
             && norm3(idx::U) <= MAX_SPEED_MPS
             && norm3(idx::P) <= MAX_RATE_RADPS
@@ -652,7 +717,9 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
             && x[idx::THETA].abs() <= MAX_TILT_RAD
             && x.fixed_rows::<4>(idx::FLAP).amax() <= MAX_FLAP_RAD
             && norm3(idx::WIND) <= MAX_WIND_MPS
-            && (NA < N_ACCEL_BIAS || norm3(ACCEL_BIAS) <= MAX_ACCEL_BIAS_MPS2)
+            && gust_ok
+            && accel_bias_index::<NA>(&self.model)
+                .is_none_or(|first| norm3(first) <= MAX_ACCEL_BIAS_MPS2)
     }
 }
 
@@ -688,13 +755,18 @@ pub fn pitot_window(
     (fusing, fusing && measured_mps >= config.pitot_floor_mps)
 }
 
-/// The filter of either state model, as the configuration chooses ([`StateModel`]).
+/// The filter of any state model, as the configuration ([`StateModel`]) and the vehicle (a
+/// `[gust]` table or not) choose.
 #[derive(Debug, Clone)]
 pub enum AnyFilter {
     /// The paper's 16 states.
     Paper(Box<WindFilter>),
     /// The paper's 16 states and the accelerometer biases.
     AccelBias(Box<WindFilter<N_ACCEL_BIAS, S_ACCEL_BIAS>>),
+    /// The paper's 16 states and the gust model's 4.
+    Gust(Box<WindFilter<N_GUST, S_GUST>>),
+    /// The paper's 16 states, the gust model's 4 and the accelerometer biases.
+    GustAccelBias(Box<WindFilter<N_GUST_ACCEL_BIAS, S_GUST_ACCEL_BIAS>>),
 }
 
 /// Runs the same expression on whichever filter `$any` holds.
@@ -703,17 +775,29 @@ macro_rules! each {
         match $any {
             AnyFilter::Paper($f) => $e,
             AnyFilter::AccelBias($f) => $e,
+            AnyFilter::Gust($f) => $e,
+            AnyFilter::GustAccelBias($f) => $e,
         }
     };
 }
 
 impl AnyFilter {
-    /// Builds the filter of `config`'s state model for `vehicle`.
+    /// Builds the filter of `config`'s state model for `vehicle`, with the gust model when
+    /// the vehicle has a `[gust]` table.
     pub fn new(vehicle: &Vehicle, config: &FilterConfig) -> Result<AnyFilter, FilterError> {
-        Ok(match config.state_model {
-            StateModel::Paper => AnyFilter::Paper(Box::new(WindFilter::build(vehicle, config)?)),
-            StateModel::AccelBias => {
+        let gust = vehicle.gust.is_some();
+        Ok(match (config.state_model, gust) {
+            (StateModel::Paper, false) => {
+                AnyFilter::Paper(Box::new(WindFilter::build(vehicle, config)?))
+            }
+            (StateModel::AccelBias, false) => {
                 AnyFilter::AccelBias(Box::new(WindFilter::build(vehicle, config)?))
+            }
+            (StateModel::Paper, true) => {
+                AnyFilter::Gust(Box::new(WindFilter::build(vehicle, config)?))
+            }
+            (StateModel::AccelBias, true) => {
+                AnyFilter::GustAccelBias(Box::new(WindFilter::build(vehicle, config)?))
             }
         })
     }
@@ -769,9 +853,14 @@ impl AnyFilter {
         each!(self, f => f.wind_ned_std_mps())
     }
 
-    /// The estimated accelerometer bias, body FRD, m/s² (`None` for the paper's model).
+    /// The estimated accelerometer bias, body FRD, m/s² (`None` without bias states).
     pub fn accel_bias_mps2(&self) -> Option<Vector3<f64>> {
         each!(self, f => f.accel_bias_mps2())
+    }
+
+    /// The gust-model states `[u_g v_g q_g r_g]` (`None` without the gust model).
+    pub fn gust_states(&self) -> Option<[f64; NG]> {
+        each!(self, f => f.gust_states())
     }
 
     /// Whether every wind 1σ is below the configured bound.

@@ -59,8 +59,8 @@
 //! Everything after construction is allocation-free, fixed-size and cannot fail.
 
 use heliwind_shared::frames::EulerTrig;
-use heliwind_shared::vehicle::{Trim, Vehicle};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use heliwind_shared::vehicle::{GUST_STATES, Gust, Trim, Vehicle};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3, Vector4};
 use thiserror::Error;
 
 /// Number of augmented states `[U V W P Q R Φ Θ Ψ β1c β1s κ1c κ1s W_N W_E W_D]`.
@@ -76,8 +76,15 @@ pub const G_MPS2: f64 = 9.80665;
 /// Smallest |cos Θ| used in the Euler-rate equation (Eq. 12), which is singular at ±90°.
 pub const MIN_COS_THETA: f64 = 1e-6;
 
+/// Number of gust-model states `[u_g v_g q_g r_g]` (method.md §7), when the vehicle has them.
+pub const NG: usize = GUST_STATES;
+/// Number of states of the paper's filter with the gust model: the 16, then `u_g v_g q_g r_g`.
+pub const N_GUST: usize = N + NG;
+
 /// The augmented state vector.
 pub type State = SVector<f64, N>;
+/// The augmented state with the gust model, `[Xa u_g v_g q_g r_g]`.
+pub type GustState = SVector<f64, N_GUST>;
 /// The control vector.
 pub type Control = SVector<f64, NU>;
 /// The measurement vector.
@@ -99,6 +106,9 @@ pub mod idx {
     pub const FLAP: usize = 9;
     /// North wind W_N (first of W_N W_E W_D), m/s.
     pub const WIND: usize = 13;
+    /// First gust-model state u_g (of u_g v_g q_g r_g: m/s, m/s, rad/s, rad/s), when the
+    /// vehicle has a `[gust]` table.
+    pub const GUST: usize = 16;
 }
 
 /// Indices of the measurement vector.
@@ -181,6 +191,44 @@ struct Eval {
     dcm: Matrix3<f64>,
 }
 
+/// The gust model of the vehicle's `[gust]` table, in the form the model evaluates.
+#[derive(Debug, Clone, PartialEq)]
+struct GustTerms {
+    /// 1/τ of `[u_g v_g q_g r_g]`, 1/s.
+    inv_tau: Vector4<f64>,
+    k_qg_ug: f64,
+    k_rg_vg: f64,
+    /// M_g, rows `[u v w p q r]`, columns `[u̇_g v̇_g q̇_g ṙ_g]`.
+    m_g: SMatrix<f64, 6, 4>,
+    /// A_q, A_r of the force and moment rows: the q and r columns of A66ᵃ.
+    a6_qr: SMatrix<f64, 6, 2>,
+    /// A_q, A_r of the flapping rows: the q and r columns of A_H6.
+    ah_qr: SMatrix<f64, 4, 2>,
+}
+
+impl GustTerms {
+    fn new(gust: &Gust, a66a: &SMatrix<f64, 6, 6>, ah6: &SMatrix<f64, 4, 6>) -> GustTerms {
+        GustTerms {
+            inv_tau: Vector4::from_fn(|i, _| 1.0 / gust.tau_s[i]),
+            k_qg_ug: gust.k_qg_ug,
+            k_rg_vg: gust.k_rg_vg,
+            m_g: SMatrix::from_fn(|i, j| gust.m_g[i][j]),
+            a6_qr: a66a.fixed_columns::<2>(4).into_owned(),
+            ah_qr: ah6.fixed_columns::<2>(4).into_owned(),
+        }
+    }
+
+    /// `ẋ_g` of Eqs. 46–47 with M's lower block (Eq. 49) solved: the gust states follow the
+    /// body wind `V_wind`.
+    fn rates(&self, g: &Vector4<f64>, wind_body: &Vector3<f64>) -> Vector4<f64> {
+        let ug_dot = (-g[0] - wind_body.x) * self.inv_tau[0];
+        let vg_dot = (-g[1] - wind_body.y) * self.inv_tau[1];
+        let qg_dot = (-g[2] - self.k_qg_ug * ug_dot) * self.inv_tau[2];
+        let rg_dot = (-g[3] - self.k_rg_vg * vg_dot) * self.inv_tau[3];
+        Vector4::new(ug_dot, vg_dot, qg_dot, rg_dot)
+    }
+}
+
 /// `B6·Δu` and `Bh·Δu` of one control vector.
 struct ControlTerms {
     b6_du: SVector<f64, 6>,
@@ -208,6 +256,8 @@ pub struct Model {
     ahh: SMatrix<f64, 4, 4>,
     bh: SMatrix<f64, 4, 4>,
     k: SMatrix<f64, 6, 6>,
+    /// The gust model (method.md §7), when the vehicle has a `[gust]` table.
+    gust: Option<GustTerms>,
     /// Constant part of F̄a: the trim force as the mass form writes it, m/s².
     force_trim: Vector3<f64>,
     /// Scale of the linear part of the force, m/m_c (Eq. 15 uses m, Eq. 18 divides by m_c).
@@ -337,6 +387,15 @@ impl Model {
             MassForm::Paper => (-fg0, m / mc),
         };
         let moment_trim = w0.cross(&(inertia * w0));
+        let ah6 = a.fixed_view::<4, 6>(9, 0).into_owned();
+        let gust = match &vehicle.gust {
+            Some(g) => {
+                require_finite("gust", &[&g.tau_s[..], &[g.k_qg_ug, g.k_rg_vg]].concat())?;
+                require_finite("gust.m_g", &g.m_g.concat())?;
+                Some(GustTerms::new(g, &a66a, &ah6))
+            }
+            None => None,
+        };
 
         Ok(Model {
             form,
@@ -350,10 +409,11 @@ impl Model {
             a66a,
             a6h: a.fixed_view::<6, 4>(0, 9).into_owned(),
             b6: b.fixed_view::<6, 4>(0, 0).into_owned(),
-            ah6: a.fixed_view::<4, 6>(9, 0).into_owned(),
+            ah6,
             ahh: a.fixed_view::<4, 4>(9, 9).into_owned(),
             bh: b.fixed_view::<4, 4>(9, 0).into_owned(),
             k,
+            gust,
             force_trim,
             force_scale,
             moment_trim,
@@ -383,6 +443,11 @@ impl Model {
     /// The IMU position relative to the CG, body FRD, m.
     pub fn imu_offset_m(&self) -> &Vector3<f64> {
         &self.imu_offset_m
+    }
+
+    /// Number of gust-model states: [`NG`] when the vehicle has a `[gust]` table, else 0.
+    pub fn gust_states(&self) -> usize {
+        if self.gust.is_some() { NG } else { 0 }
     }
 
     /// The kinematic part K removed from A66 (computed from the trim).
@@ -416,6 +481,17 @@ impl Model {
     }
 
     fn eval_with(&self, x: &State, terms: &ControlTerms) -> Eval {
+        self.eval_full(x, None, terms).0
+    }
+
+    /// The model with the gust states `gust` when the vehicle has the gust model (and `gust`
+    /// is given), else the paper's; also returns `ẋ_g` (zero without the gust model).
+    fn eval_full(
+        &self,
+        x: &State,
+        gust: Option<&Vector4<f64>>,
+        terms: &ControlTerms,
+    ) -> (Eval, Vector4<f64>) {
         // One sine and cosine per angle for the DCM, gravity and the Euler-angle rates.
         let trig = EulerTrig::of([x[idx::PHI], x[idx::THETA], x[idx::PSI]]);
         let c = dcm_of(&trig);
@@ -433,21 +509,29 @@ impl Model {
         let xh = x.fixed_rows::<4>(idx::FLAP) - self.x0.fixed_rows::<4>(idx::FLAP);
 
         // Accelerations of the linear model (aerodynamic part), per unit mass/inertia.
-        let acc6 = self.a66a * x6 + self.a6h * xh + terms.b6_du;
+        let mut acc6 = self.a66a * x6 + self.a6h * xh + terms.b6_du;
+        let mut xh_dot = self.ah6 * x6 + self.ahh * xh + terms.bh_du;
+        let mut g_dot = Vector4::zeros();
+        if let (Some(model), Some(g)) = (&self.gust, gust) {
+            // Eqs. 48–50, top rows: `ẋ + M_g ẋ_g = A x + A_q q_g + A_r r_g + …`.
+            g_dot = model.rates(g, &wind_body);
+            let qr = Vector2::new(g[2], g[3]);
+            acc6 += model.a6_qr * qr - model.m_g * g_dot;
+            xh_dot += model.ah_qr * qr;
+        }
         let force = self.force_trim + self.force_scale * Vector3::new(acc6[0], acc6[1], acc6[2]);
         let moment = self.moment_trim + self.inertia * Vector3::new(acc6[3], acc6[4], acc6[5]);
 
         let v_dot = -omega.cross(&v_b) + gravity_of(&trig) + force;
         let omega_dot = self.inertia_inv * (moment - omega.cross(&(self.inertia * omega)));
         let att_dot = euler_rates_of(&trig, &omega);
-        let xh_dot = self.ah6 * x6 + self.ahh * xh + terms.bh_du;
 
         let mut xdot = State::zeros();
         xdot.fixed_rows_mut::<3>(0).copy_from(&v_dot);
         xdot.fixed_rows_mut::<3>(3).copy_from(&omega_dot);
         xdot.fixed_rows_mut::<3>(idx::PHI).copy_from(&att_dot);
         xdot.fixed_rows_mut::<4>(idx::FLAP).copy_from(&xh_dot);
-        Eval {
+        let eval = Eval {
             xdot,
             force,
             moment,
@@ -455,7 +539,8 @@ impl Model {
             wind_body,
             v_rel,
             dcm: c,
-        }
+        };
+        (eval, g_dot)
     }
 
     /// The continuous process function `Ẋa = F(Xa, U_d)` (Eqs. 39–40).
@@ -467,12 +552,30 @@ impl Model {
     /// process Φ of Eq. 45); Ψ of the result is wrapped to (−π, π].
     pub fn step(&self, x: &State, u: &Control, dt_s: f64) -> State {
         let terms = self.control_terms(u);
-        let f = |x: &State| self.eval_with(x, &terms).xdot;
-        let k1 = f(x);
-        let k2 = f(&(x + k1 * (0.5 * dt_s)));
-        let k3 = f(&(x + k2 * (0.5 * dt_s)));
-        let k4 = f(&(x + k3 * dt_s));
-        let mut next = x + (k1 + (k2 + k3) * 2.0 + k4) * (dt_s / 6.0);
+        let mut next = rk4(x, dt_s, |x| self.eval_with(x, &terms).xdot);
+        next[idx::PSI] = wrap_pi(next[idx::PSI]);
+        next
+    }
+
+    /// The continuous process function with the gust model, `[Ẋa ; ẋ_g]` (Eqs. 46–50); a
+    /// model without a `[gust]` table gives the paper's `Ẋa` and `ẋ_g = 0`.
+    pub fn derivative_gust(&self, x: &GustState, u: &Control) -> GustState {
+        self.gust_derivative_with(x, &self.control_terms(u))
+    }
+
+    fn gust_derivative_with(&self, x: &GustState, terms: &ControlTerms) -> GustState {
+        let (head, g) = split_gust(x);
+        let (e, g_dot) = self.eval_full(&head, Some(&g), terms);
+        let mut out = GustState::zeros();
+        out.fixed_rows_mut::<N>(0).copy_from(&e.xdot);
+        out.fixed_rows_mut::<NG>(N).copy_from(&g_dot);
+        out
+    }
+
+    /// [`Model::step`] with the gust model: one RK4 step of `[Xa u_g v_g q_g r_g]`.
+    pub fn step_gust(&self, x: &GustState, u: &Control, dt_s: f64) -> GustState {
+        let terms = self.control_terms(u);
+        let mut next = rk4(x, dt_s, |x| self.gust_derivative_with(x, &terms));
         next[idx::PSI] = wrap_pi(next[idx::PSI]);
         next
     }
@@ -480,7 +583,17 @@ impl Model {
     /// The observation function `Z = H(Xa, U_d)` (Eqs. 41–44), order
     /// `[P Q R a_x a_y a_z Θ Φ Ψ V_i V_N V_E V_D]`.
     pub fn observe(&self, x: &State, u: &Control) -> Observation {
-        let e = self.eval(x, u);
+        self.observation_of(x, &self.eval(x, u))
+    }
+
+    /// [`Model::observe`] with the gust model: the accelerometer sees the gust states' force.
+    pub fn observe_gust(&self, x: &GustState, u: &Control) -> Observation {
+        let (head, g) = split_gust(x);
+        let (e, _) = self.eval_full(&head, Some(&g), &self.control_terms(u));
+        self.observation_of(&head, &e)
+    }
+
+    fn observation_of(&self, x: &State, e: &Eval) -> Observation {
         let omega = Vector3::new(x[3], x[4], x[5]);
         let r = &self.imu_offset_m;
         let accel = e.force + e.omega_dot.cross(r) + omega.cross(&omega.cross(r));
@@ -498,12 +611,42 @@ impl Model {
 
     /// The aerodynamic force and moment, body wind and air-relative velocity of a state.
     pub fn outputs(&self, x: &State, u: &Control) -> AeroOutputs {
-        let e = self.eval(x, u);
-        AeroOutputs {
-            force_mps2: e.force,
-            moment_nm: e.moment,
-            wind_body_mps: e.wind_body,
-            air_velocity_body_mps: e.v_rel,
-        }
+        outputs_of(&self.eval(x, u))
     }
+
+    /// [`Model::outputs`] with the gust model.
+    pub fn outputs_gust(&self, x: &GustState, u: &Control) -> AeroOutputs {
+        let (head, g) = split_gust(x);
+        outputs_of(&self.eval_full(&head, Some(&g), &self.control_terms(u)).0)
+    }
+}
+
+fn outputs_of(e: &Eval) -> AeroOutputs {
+    AeroOutputs {
+        force_mps2: e.force,
+        moment_nm: e.moment,
+        wind_body_mps: e.wind_body,
+        air_velocity_body_mps: e.v_rel,
+    }
+}
+
+/// The paper's 16 states and the gust states of a gust-model state.
+fn split_gust(x: &GustState) -> (State, Vector4<f64>) {
+    (
+        x.fixed_rows::<N>(0).into_owned(),
+        x.fixed_rows::<NG>(N).into_owned(),
+    )
+}
+
+/// One classical Runge–Kutta 4 step of `dt_s` of `ẋ = f(x)`.
+fn rk4<const K: usize>(
+    x: &SVector<f64, K>,
+    dt_s: f64,
+    f: impl Fn(&SVector<f64, K>) -> SVector<f64, K>,
+) -> SVector<f64, K> {
+    let k1 = f(x);
+    let k2 = f(&(x + k1 * (0.5 * dt_s)));
+    let k3 = f(&(x + k2 * (0.5 * dt_s)));
+    let k4 = f(&(x + k3 * dt_s));
+    x + (k1 + (k2 + k3) * 2.0 + k4) * (dt_s / 6.0)
 }

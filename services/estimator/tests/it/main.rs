@@ -24,6 +24,8 @@ mod filter_sim_scenarios;
 mod filter_stage;
 /// The inbox: any batching of the inputs gives the outputs of time order.
 mod inbox;
+/// The dynamic gust model: inert without `[gust]`, Eqs. 46–50 with it.
+mod model_gust;
 /// The force and moment reconstruction linearised at trim reproduces A and B.
 mod model_jacobian;
 /// Physics of the quasi-nonlinear model: equilibria, mass forms, lever arm.
