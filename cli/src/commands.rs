@@ -358,6 +358,14 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             differs.join("; ")
         );
     }
+    if let Some(gust) = &scenario.truth.gust_model {
+        // Not an installation fact: what an identification from this flight should find.
+        println!(
+            "  the truth answers gusts through this dynamic gust model (a vehicle file with it \
+             gives the estimator the truth's):\n{}",
+            gust.to_toml()
+        );
+    }
     Ok(())
 }
 /// A report error caused by the input (an unreadable log, a missing topic) is the user's: exit 2.

@@ -9,7 +9,7 @@ use crate::sensors::{
 };
 use crate::truth::Mismatch;
 use crate::wind::{TurbulenceParams, WindParams};
-use heliwind_shared::vehicle::Vehicle;
+use heliwind_shared::vehicle::{Gust, Vehicle, limits as vehicle_limits};
 
 /// 1 kt in m/s.
 pub const KNOT_MPS: f64 = 1852.0 / 3600.0;
@@ -29,7 +29,7 @@ pub struct ScenarioInfo {
     pub purpose: &'static str,
 }
 
-static SCENARIOS: [ScenarioInfo; 12] = [
+static SCENARIOS: [ScenarioInfo; 14] = [
     ScenarioInfo {
         name: "paper-closed",
         description: "the paper's flight test on autopilot: hover at 4.5 m, 10 kt from 135°, nose 40° off the wind, 20 % heavier than the model, anemometer 5 m upwind, 6 min",
@@ -89,6 +89,16 @@ static SCENARIOS: [ScenarioInfo; 12] = [
         name: "rotor-drift",
         description: "unknown-rotor with the rotor speed drifting ±5 % (sinusoid, 40 s period), no /sensors/rotor",
         purpose: "the notch filter following drifting lines it was never told",
+    },
+    ScenarioInfo {
+        name: "gust-open",
+        description: "paper-open whose truth answers gusts through the paper's dynamic gust model (Table 3 and Eq. 63: gust states u_g v_g q_g r_g, coupling M_g) instead of a lag and gains, 6 min",
+        purpose: "the flight `heliwind identify` identifies the gust model from (the truth's values are known)",
+    },
+    ScenarioInfo {
+        name: "gust-closed",
+        description: "paper-closed with gust-open's truth gust model, 6 min",
+        purpose: "a held-out flight of the same aircraft: the estimator with and without the identified [gust] table",
     },
 ];
 
@@ -283,6 +293,7 @@ fn paper(name: &str, mode: FlightMode) -> Scenario {
             actuator_lag_s: [0.03; 4],
             gust_gain: [0.9, 0.8, 0.9],
             gust_lag_s: 0.15,
+            gust_model: None,
         },
         sensors: SensorParams::DEFAULT,
         faults: Faults::NONE,
@@ -311,6 +322,15 @@ fn harsh(mut s: Scenario) -> Scenario {
         imu_offset_m: Some([-0.1, 0.05, 0.25]),
         control_delay_s: Some([0.02; 4]),
     };
+    s
+}
+
+/// The variant of a scenario whose truth answers gusts through the paper's dynamic gust model
+/// (its Table 3 values) rather than through a lag and per-axis gains.
+fn with_gust_model(mut s: Scenario) -> Scenario {
+    s.truth.gust_model = Some(Gust::PAPER_TABLE_3);
+    s.truth.gust_gain = [1.0; 3];
+    s.truth.gust_lag_s = 0.0;
     s
 }
 
@@ -397,6 +417,8 @@ impl Scenario {
                 s
             }
             "unknown-rotor" => paper(name, FlightMode::Autopilot).unknown_rotor(),
+            "gust-open" => with_gust_model(paper(name, FlightMode::Pilot)),
+            "gust-closed" => with_gust_model(paper(name, FlightMode::Autopilot)),
             "rotor-drift" => {
                 let mut s = paper(name, FlightMode::Autopilot).unknown_rotor();
                 s.rotor.drift_fraction = 0.05;
@@ -553,6 +575,29 @@ impl Scenario {
         finite_nonneg("truth.gust_lag_s", t.gust_lag_s)?;
         for v in t.gust_gain {
             finite_nonneg("truth.gust_gain", v)?;
+        }
+        if let Some(g) = &t.gust_model {
+            if !g
+                .tau_s
+                .iter()
+                .all(|tau| tau.is_finite() && *tau > 0.0 && *tau <= vehicle_limits::GUST_TAU_S)
+            {
+                return Err(bad(
+                    "truth.gust_model.tau_s",
+                    format!("must be in (0, {}] s", vehicle_limits::GUST_TAU_S),
+                ));
+            }
+            let gains = [g.k_qg_ug, g.k_rg_vg];
+            if !gains
+                .iter()
+                .chain(g.m_g.iter().flatten())
+                .all(|v| v.is_finite())
+            {
+                return Err(bad(
+                    "truth.gust_model",
+                    "k_qg_ug, k_rg_vg and m_g must be finite".into(),
+                ));
+            }
         }
         let s = &self.sensors;
         for v in [

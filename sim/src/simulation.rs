@@ -25,7 +25,7 @@ use heliwind_shared::messages::{
     Air, Anemometer, Controls, Imu, Ins, Message, RotorSpeed, TruthState, TruthWind,
 };
 use heliwind_shared::topics;
-use heliwind_shared::vehicle::{CONTROLS, STATES, Vehicle, limits as vehicle_limits};
+use heliwind_shared::vehicle::{CONTROLS, GUST_STATES, STATES, Vehicle, limits as vehicle_limits};
 
 use crate::control::{FlightMode, HoverController, LqrWeights, Reference, Stick};
 use crate::dryden::DrydenParams;
@@ -33,7 +33,7 @@ use crate::error::SimError;
 use crate::rng::{self, Stream};
 use crate::scenario::{KNOT_MPS, STEP_NS, Scenario, period_ns};
 use crate::sensors::{self, FaultAction, FaultInjector, ImuModel, Noise};
-use crate::truth::{self, ACT, GUST, N, POS, TruthModel, wrap_pi};
+use crate::truth::{self, ACT, GUST, GUST_MODEL, N, POS, TruthModel, wrap_pi};
 use crate::wind::WindField;
 
 /// Declares [`Sample`] from one table: variant, message type and capture topic, in the order of
@@ -384,6 +384,15 @@ impl Simulation {
         x[ACT..ACT + CONTROLS].copy_from_slice(&trim_controls);
         let dw = wind.turbulence(0.0, &hover_ned_m);
         x[GUST..GUST + 3].copy_from_slice(&dw);
+        if s.truth.gust_model.is_some() {
+            // At rest in the wind the aerodynamics feel at the start.
+            let c = truth::dcm(x[6], x[7], x[8]);
+            let (w0_b, dw_b) = (truth::rotate(&c, &w0), truth::rotate(&c, &dw));
+            let k = s.truth.gust_gain;
+            let felt: [f64; 3] = std::array::from_fn(|i| w0_b[i] + k[i] * dw_b[i]);
+            x[GUST_MODEL..GUST_MODEL + GUST_STATES]
+                .copy_from_slice(&truth::gust_states_at_rest(&felt));
+        }
         let reference = Reference {
             pos_ned_m: hover_ned_m,
             heading_rad: heading0_rad,

@@ -37,10 +37,17 @@
 //!   `V_wind,a = C·W0 + diag(k)·C·lag(δW)`. The *sustained* wind enters exactly like airspeed
 //!   (hovering in a steady 10 kt wind is flying at 10 kt), so the mean response stays that of
 //!   the model; only the gust response differs.
+//! - **Dynamic gust model** (method.md §7, the paper's Eqs. 46–50): the truth has gust states
+//!   `[u_g v_g q_g r_g]` that follow the wind the aerodynamics feel, `τ_ug u̇_g = −u_g − U_w,a`,
+//!   `τ_vg v̇_g = −v_g − V_w,a`, `τ_qg q̇_g = −q_g − k_qg^ug u̇_g`, `τ_rg ṙ_g = −r_g − k_rg^vg v̇_g`,
+//!   and add `A_q q_g + A_r r_g − M_g ẋ_g` to the force, moment (A_q, A_r: the q and r columns
+//!   of the truth's A66ᵃ) and flapping rows (of A_H6). In a sustained wind they settle at
+//!   `[−U_w −V_w 0 0]` and change nothing; the response to a gust is no longer the response
+//!   to airspeed. The paper's values ([`Gust::PAPER_TABLE_3`]) are one setting.
 //!
 //! With every mismatch off the truth is the model of the file exactly.
 
-use heliwind_shared::vehicle::{CONTROLS, STATES, Vehicle};
+use heliwind_shared::vehicle::{CONTROLS, GUST_STATES, Gust, STATES, Vehicle};
 use nalgebra::{Matrix3, SMatrix, SVector};
 use rand::Rng;
 
@@ -51,14 +58,17 @@ use crate::rng::{self, Stream};
 pub const GRAVITY_MPS2: f64 = 9.80665;
 
 /// Length of the integrated truth state: the 13 model states, NED position (3), acting controls
-/// (4, the actuator-lag states) and the lagged turbulence seen by the rotor (3, NED).
-pub const N: usize = 23;
+/// (4, the actuator-lag states), the lagged turbulence seen by the rotor (3, NED) and the
+/// gust-model states `[u_g v_g q_g r_g]` (4; zero without the gust model).
+pub const N: usize = 27;
 /// Index of the NED position in the truth state.
 pub const POS: usize = 13;
 /// Index of the acting controls in the truth state.
 pub const ACT: usize = 16;
 /// Index of the rotor-lagged turbulence in the truth state.
 pub const GUST: usize = 20;
+/// Index of the gust-model states `[u_g v_g q_g r_g]` in the truth state.
+pub const GUST_MODEL: usize = 23;
 
 /// How the truth vehicle differs from its vehicle file.
 #[derive(serde::Serialize, Debug, Clone, Copy, PartialEq)]
@@ -73,6 +83,8 @@ pub struct Mismatch {
     pub gust_gain: [f64; 3],
     /// Time constant of the rotor-disc lag of the turbulence, s (0: none).
     pub gust_lag_s: f64,
+    /// The truth's dynamic gust model (method.md §7), `None`: none.
+    pub gust_model: Option<Gust>,
 }
 
 impl Mismatch {
@@ -83,6 +95,7 @@ impl Mismatch {
         actuator_lag_s: [0.0; CONTROLS],
         gust_gain: [1.0; 3],
         gust_lag_s: 0.0,
+        gust_model: None,
     };
 }
 
@@ -367,8 +380,10 @@ impl TruthModel {
         let acting = self.acting_controls(x, command);
 
         let mut x6 = [0.0; 6];
+        let mut wind_felt = [0.0; 3];
         for i in 0..3 {
-            x6[i] = v_b[i] - (w0_b[i] + m.gust_gain[i] * g_b[i]) - self.x0[i];
+            wind_felt[i] = w0_b[i] + m.gust_gain[i] * g_b[i];
+            x6[i] = v_b[i] - wind_felt[i] - self.x0[i];
             x6[3 + i] = omega[i] - self.x0[3 + i];
         }
         let mut xh = [0.0; 4];
@@ -383,6 +398,15 @@ impl TruthModel {
         let mut acc6 = [0.0; 6];
         for (i, acc) in acc6.iter_mut().enumerate() {
             *acc = dot(&self.a66[i], &x6) + dot(&self.a6h[i], &xh) + dot(&self.b6[i], &du);
+        }
+        let gust = m.gust_model.as_ref().map(|model| {
+            let g: [f64; GUST_STATES] = std::array::from_fn(|k| x[GUST_MODEL + k]);
+            (g, gust_rates(model, &g, &wind_felt))
+        });
+        if let (Some(model), Some((g, g_dot))) = (&m.gust_model, &gust) {
+            for (i, acc) in acc6.iter_mut().enumerate() {
+                *acc += self.a66[i][4] * g[2] + self.a66[i][5] * g[3] - dot(&model.m_g[i], g_dot);
+            }
         }
         let ratio = self.mass_base_kg / self.mass_kg;
         let fa = [
@@ -428,6 +452,12 @@ impl TruthModel {
 
         for (i, d) in dx[9..13].iter_mut().enumerate() {
             *d = dot(&self.ah6[i], &x6) + dot(&self.ahh[i], &xh) + dot(&self.bh[i], &du);
+            if let Some((g, _)) = &gust {
+                *d += self.ah6[i][4] * g[2] + self.ah6[i][5] * g[3];
+            }
+        }
+        if let Some((_, g_dot)) = &gust {
+            dx[GUST_MODEL..GUST_MODEL + GUST_STATES].copy_from_slice(g_dot);
         }
 
         let v_ned = rotate_back(&c, &v_b);
@@ -513,6 +543,9 @@ impl TruthModel {
             }
             let u = [z[6], z[7], z[8], z[9]];
             x[ACT..ACT + CONTROLS].copy_from_slice(&u);
+            let wind_body = rotate(&dcm(z[0], z[1], psi_rad), w0_ned);
+            x[GUST_MODEL..GUST_MODEL + GUST_STATES]
+                .copy_from_slice(&gust_states_at_rest(&wind_body));
             (x, u)
         };
         let residual = |z: &SVector<f64, 10>| -> SVector<f64, 10> {
@@ -560,6 +593,25 @@ impl TruthModel {
         }
         None
     }
+}
+
+/// `ẋ_g` of the gust model (Eqs. 46–47, M's lower block of Eq. 49 solved) for the body wind
+/// the aerodynamics feel.
+fn gust_rates(model: &Gust, g: &[f64; GUST_STATES], wind_body: &[f64; 3]) -> [f64; GUST_STATES] {
+    let tau = &model.tau_s;
+    let ug_dot = (-g[0] - wind_body[0]) / tau[0];
+    let vg_dot = (-g[1] - wind_body[1]) / tau[1];
+    [
+        ug_dot,
+        vg_dot,
+        (-g[2] - model.k_qg_ug * ug_dot) / tau[2],
+        (-g[3] - model.k_rg_vg * vg_dot) / tau[3],
+    ]
+}
+
+/// The gust-model states at rest in the body wind `wind_body` (`[−U_w −V_w 0 0]`).
+pub fn gust_states_at_rest(wind_body: &[f64; 3]) -> [f64; GUST_STATES] {
+    [-wind_body[0], -wind_body[1], 0.0, 0.0]
 }
 
 /// Specific force at an IMU at `offset_m` from the CG: `a = F̄a + ω̇ × r + ω × (ω × r)`.

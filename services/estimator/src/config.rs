@@ -116,6 +116,11 @@ pub struct FilterConfig {
     /// Random-walk density of the accelerometer biases, 1σ growth per √s, body FRD,
     /// (m/s²)/√s.
     pub accel_bias_per_sqrt_s: [f64; 3],
+    /// Initial 1σ of the gust-model states `[u_g v_g q_g r_g]` (used when the vehicle has a
+    /// `[gust]` table), m/s, m/s, rad/s, rad/s.
+    pub gust_initial_std: [f64; 4],
+    /// Process-noise density of the gust-model states, 1σ growth per √s.
+    pub gust_per_sqrt_s: [f64; 4],
     /// How the aerodynamic force accounts for the current mass (Eq. 18).
     pub mass_form: MassForm,
     /// Sigma-point set (Eqs. 30–32: Julier κ = 1 by default).
@@ -263,6 +268,15 @@ struct RawConfig {
     realtime: RealtimeConfig,
     #[serde(default)]
     calibration: Option<RawCalibration>,
+    #[serde(default)]
+    gust_model: Option<RawGustModel>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGustModel {
+    initial_std: Vec<f64>,
+    process_noise: Vec<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -639,6 +653,20 @@ impl EstimatorConfig {
             numbers::<4>(file, "process_noise.flapping", &q.flapping, true)?,
             numbers::<3>(file, "process_noise.wind", &q.wind, true)?,
         );
+        let like = [idx::WIND, idx::WIND + 1, idx::P + 1, idx::P + 2];
+        let (gust_initial_std, gust_per_sqrt_s) = match &raw.gust_model {
+            Some(g) => (
+                numbers::<4>(file, "gust_model.initial_std", &g.initial_std, false)?,
+                numbers::<4>(file, "gust_model.process_noise", &g.process_noise, true)?,
+            ),
+            None => (
+                // As uncertain, and as fast-varying, as what each stands for: u_g and v_g
+                // settle at −(the body wind), q_g and r_g act as pitch and yaw rates
+                // (docs/gust-model.md has what other values measured).
+                like.map(|i| initial_std[i]),
+                like.map(|i| process_noise_per_sqrt_s[i]),
+            ),
+        };
         let r = &raw.measurement_noise;
         let gyro = numbers::<3>(
             file,
@@ -746,6 +774,8 @@ impl EstimatorConfig {
                 state_model,
                 accel_bias_std_mps2,
                 accel_bias_per_sqrt_s,
+                gust_initial_std,
+                gust_per_sqrt_s,
                 mass_form,
                 sigma_set,
                 measurement_sigmas,

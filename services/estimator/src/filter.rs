@@ -42,8 +42,8 @@
 //! (method.md §7) right after the paper's 16 (`WindFilter<20, 41>`, or `<23, 47>` with the
 //! biases, which then start at [`N_GUST`]): they follow the body wind by Eqs. 46–47 and
 //! reach the force, moment and flapping rows by Eqs. 48–50; their initial 1σ and process
-//! noise are those of the state each stands for (the horizontal wind for u_g, v_g; the pitch
-//! and yaw rates for q_g, r_g). [`AnyFilter`] holds whichever the configuration and the vehicle
+//! noise are the configuration's `[gust_model]` ([`FilterConfig::gust_initial_std`]).
+//! [`AnyFilter`] holds whichever the configuration and the vehicle
 //! say. A re-initialisation (a gap, or a numerical failure) keeps the wind, the gust and the
 //! bias states with their covariance.
 //!
@@ -303,14 +303,9 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
             noise[i] = config.process_noise_per_sqrt_s[i];
         }
         if model.gust_states() > 0 {
-            // u_g, v_g settle at −(the body wind), q_g and r_g act as pitch and yaw rates: each
-            // is as uncertain, and varies as fast, as the state it stands for.
-            for (k, like) in [idx::WIND, idx::WIND, idx::P + 1, idx::P + 2]
-                .into_iter()
-                .enumerate()
-            {
-                initial_std[idx::GUST + k] = config.initial_std[like];
-                noise[idx::GUST + k] = config.process_noise_per_sqrt_s[like];
+            for k in 0..NG {
+                initial_std[idx::GUST + k] = config.gust_initial_std[k];
+                noise[idx::GUST + k] = config.gust_per_sqrt_s[k];
             }
         }
         if let Some(first) = accel_bias_index::<NA>(&model) {

@@ -326,3 +326,64 @@ fn the_truth_controls_are_the_commands_delayed_by_the_vehicle_files_delays() {
         .count();
     assert!(differs > acting.len() / 2, "{differs} of {}", acting.len());
 }
+
+#[test]
+fn the_truth_gust_model_rests_in_a_sustained_wind_and_answers_a_gust_through_m_g() {
+    use heliwind_shared::vehicle::Gust;
+    use truth::GUST_MODEL;
+    let v = Vehicle::default_r50().unwrap();
+    let gust = Gust::PAPER_TABLE_3;
+    let plain = TruthModel::new(&v, &Mismatch::NONE, 0).unwrap();
+    let with = Mismatch {
+        gust_model: Some(gust),
+        ..Mismatch::NONE
+    };
+    let model = TruthModel::new(&v, &with, 0).unwrap();
+    // A sustained wind: the same trim with and without the gust model.
+    let (psi, w0) = (0.4, [-4.0, 2.0, 0.0]);
+    let (xa, ua) = plain.hover_trim(psi, &w0).unwrap();
+    let (xb, ub) = model.hover_trim(psi, &w0).unwrap();
+    for i in 0..STATES {
+        assert!((xa[i] - xb[i]).abs() < 1e-9, "trim state {i}");
+    }
+    for i in 0..CONTROLS {
+        assert!((ua[i] - ub[i]).abs() < 1e-9, "trim control {i}");
+    }
+    // At that trim, the gust states at rest; then a 1 m/s gust from the north.
+    let mut x = [0.0; N];
+    x[..STATES].copy_from_slice(&xb);
+    x[ACT..ACT + CONTROLS].copy_from_slice(&ub);
+    let c = truth::dcm(x[6], x[7], x[8]);
+    let wb = truth::rotate(&c, &w0);
+    x[GUST_MODEL..GUST_MODEL + 4].copy_from_slice(&truth::gust_states_at_rest(&wb));
+    let dw = [-1.0, 0.0, 0.0];
+    let a = plain.derivative(&x, &ub, &w0, &dw);
+    let b = model.derivative(&x, &ub, &w0, &dw);
+    let dwb = truth::rotate(&c, &dw);
+    let tau = gust.tau_s;
+    let ug_dot = -dwb[0] / tau[0];
+    let vg_dot = -dwb[1] / tau[1];
+    let g_dot = [
+        ug_dot,
+        vg_dot,
+        -gust.k_qg_ug * ug_dot / tau[2],
+        -gust.k_rg_vg * vg_dot / tau[3],
+    ];
+    for k in 0..4 {
+        assert!((b.dx[GUST_MODEL + k] - g_dot[k]).abs() < 1e-12, "ẋ_g[{k}]");
+    }
+    // R-50 hover: m_c = m, so the specific-force and angular-acceleration rows move by −M_g ẋ_g.
+    for i in 0..6 {
+        let m_g: f64 = (0..4).map(|k| gust.m_g[i][k] * g_dot[k]).sum();
+        assert!(
+            (b.dx[i] - a.dx[i] + m_g).abs() < 1e-9,
+            "row {i}: {} vs {}",
+            b.dx[i] - a.dx[i],
+            -m_g
+        );
+    }
+    assert!(
+        (b.dx[2] - a.dx[2]).abs() > 0.01,
+        "the heave row sees the gust"
+    );
+}

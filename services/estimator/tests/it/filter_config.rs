@@ -241,3 +241,31 @@ fn bad_values_are_rejected_with_their_key() {
         assert_eq!(key_of(&with(old, new)), key, "{new}");
     }
 }
+
+#[test]
+fn the_gust_model_noise_comes_from_its_table_or_from_the_states_it_stands_for() {
+    let c = EstimatorConfig::builtin().unwrap().filter;
+    let like = [idx::WIND, idx::WIND + 1, idx::P + 1, idx::P + 2];
+    assert_eq!(c.gust_initial_std, like.map(|i| c.initial_std[i]));
+    assert_eq!(
+        c.gust_per_sqrt_s,
+        like.map(|i| c.process_noise_per_sqrt_s[i])
+    );
+    let table = "\n[gust_model]\ninitial_std = [1.0, 1.0, 0.1, 0.1]\nprocess_noise = [2.0, 2.0, 0.01, 0.0]\n";
+    let text = format!("{DEFAULT_CONFIG_TOML}{table}");
+    let c = EstimatorConfig::from_toml_str(&text, "test.toml")
+        .unwrap()
+        .filter;
+    assert_eq!(c.gust_initial_std, [1.0, 1.0, 0.1, 0.1]);
+    assert_eq!(c.gust_per_sqrt_s, [2.0, 2.0, 0.01, 0.0]);
+    let short = format!(
+        "{DEFAULT_CONFIG_TOML}{}",
+        table.replace("0.1, 0.1]", "0.1]")
+    );
+    assert_eq!(key_of(&short), "gust_model.initial_std");
+    let negative = format!(
+        "{DEFAULT_CONFIG_TOML}{}",
+        table.replace("0.01, 0.0]", "-0.01, 0.0]")
+    );
+    assert_eq!(key_of(&negative), "gust_model.process_noise[2]");
+}

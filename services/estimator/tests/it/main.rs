@@ -14,6 +14,8 @@ mod filter_calibration;
 mod filter_config;
 /// Bad input never reaches the filter and never makes a NaN; gaps and jumps are bridged.
 mod filter_faults;
+/// The gust model on flights whose truth has one: bandwidth and sustained-wind error.
+mod filter_gust_model;
 /// Model-consistent hovers: still air is zero wind, a constant wind is found from any side.
 mod filter_hover;
 /// The Pitot fusion window: switched on the predicted airspeed, no censoring bias.

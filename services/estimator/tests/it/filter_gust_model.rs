@@ -1,0 +1,169 @@
+//! The estimator with the paper's dynamic gust model (method.md §7) on flights whose truth
+//! answers gusts through such a model (the simulator's `gust-closed`, `gust-open`): the
+//! horizontal tracking bandwidth of the wind estimate against the truth wind, in body axes as
+//! the paper's Figs. 6 and 14 (coherence ≥ 0.5 and the PSD ratio within ±3 dB, the report's
+//! definition), and the 60 s sustained-wind error, with and without the vehicle's `[gust]`
+//! table.
+
+use heliwind_estimator::config::EstimatorConfig;
+use heliwind_estimator::stage::Stage;
+use heliwind_notch_filter::config::NotchConfig;
+use heliwind_notch_filter::stage::NotchStage;
+use heliwind_report::spectral::{self, Welch};
+use heliwind_shared::frames::{dcm_ned_to_body, rotate};
+use heliwind_shared::vehicle::{Gust, Vehicle};
+use heliwind_sim::{Sample, Scenario, simulate};
+
+const KT_MPS: f64 = 1852.0 / 3600.0;
+/// The truth wind's rate, and the analysis grid, Hz.
+const GRID_HZ: f64 = 50.0;
+/// Analysis segment, samples (20.48 s: a bin spacing of 0.31 rad/s).
+const NPERSEG: usize = 1024;
+/// First recorded seconds left out (the filter converging).
+const SETTLE_S: f64 = 30.0;
+
+/// (t, estimated wind, truth wind), NED, m/s.
+type Pair = (f64, [f64; 3], [f64; 3]);
+
+/// What one flight gives.
+#[derive(Debug, Clone, Copy)]
+pub struct GustRun {
+    /// Tracking bandwidth of body x and y, rad/s.
+    pub bandwidth_radps: [f64; 2],
+    /// RMS of the 60 s moving-average horizontal wind error (vector), kt.
+    pub sustained_rms_kt: f64,
+    /// Σ NIS / Σ dof.
+    pub nis_per_dof: f64,
+    /// States of the filter that ran.
+    pub states: usize,
+    /// Re-initialisations after the first start.
+    pub reinitialisations: u64,
+    /// Estimates with a non-finite wind.
+    pub non_finite: usize,
+}
+
+/// Flies `scenario` with `seed` for `duration_s` and runs the estimator with the flight's
+/// vehicle file, its `[gust]` table set to `gust`.
+pub fn fly(scenario: &str, seed: u64, duration_s: f64, gust: Option<Gust>) -> GustRun {
+    let scenario = Scenario::by_name(scenario).expect("scenario");
+    let base = Vehicle::default_r50().unwrap();
+    let mut vehicle = scenario.vehicle_as_flown(&base);
+    vehicle.gust = gust;
+    let config = match std::env::var("HELIWIND_GUST_CONFIG") {
+        Ok(path) => EstimatorConfig::load(std::path::Path::new(&path)).unwrap(),
+        Err(_) => EstimatorConfig::builtin().unwrap(),
+    };
+    let mut stage = Stage::new(&vehicle, &config).unwrap();
+    let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
+    // (t, wind N E D, euler) of the estimate; (t, wind N E D) of the truth.
+    let mut est: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
+    let mut non_finite = 0;
+    let mut truth: Vec<(f64, [f64; 3])> = Vec::new();
+    let (mut nis, mut dof) = (0.0, 0.0);
+    simulate(&scenario, &base, seed, duration_s, &mut |s| match s {
+        Sample::Imu(m) => {
+            if let Some(e) = stage.on_imu(&notch.process(&m)).estimate {
+                non_finite += usize::from(!e.wind_ned_mps.iter().all(|v| v.is_finite()));
+                est.push((e.t_ns as f64 * 1e-9, e.wind_ned_mps, e.euler_rad));
+                if e.nis_dof > 0 {
+                    nis += e.nis;
+                    dof += f64::from(e.nis_dof);
+                }
+            }
+        }
+        Sample::Ins(m) => stage.on_ins(&m),
+        Sample::Air(m) => stage.on_air(&m),
+        Sample::Controls(m) => stage.on_controls(&m),
+        Sample::Rotor(m) => notch.on_rotor(&m),
+        Sample::TruthWind(m) => truth.push((m.t_ns as f64 * 1e-9, m.wind_ned_mps)),
+        _ => {}
+    })
+    .unwrap();
+    assert!(est.len() > 1000 && truth.len() > 1000, "no flight");
+
+    // Both on the truth's instants, the estimate the latest one at or before each.
+    let t0 = est[0].0 + SETTLE_S;
+    let mut k = 0;
+    let mut body: [(Vec<f64>, Vec<f64>); 2] = Default::default();
+    let mut pairs: Vec<Pair> = Vec::new();
+    for &(t, w) in truth.iter().filter(|(t, _)| *t >= t0) {
+        while k + 1 < est.len() && est[k + 1].0 <= t {
+            k += 1;
+        }
+        let (_, e, euler) = est[k];
+        let c = dcm_ned_to_body(euler);
+        let (eb, tb) = (rotate(&c, e), rotate(&c, w));
+        for axis in 0..2 {
+            body[axis].0.push(tb[axis]);
+            body[axis].1.push(eb[axis]);
+        }
+        pairs.push((t, e, w));
+    }
+    let welch = Welch::new(GRID_HZ, NPERSEG).unwrap();
+    let freq: Vec<f64> = welch
+        .frequencies_hz()
+        .iter()
+        .map(|f| f * std::f64::consts::TAU)
+        .collect();
+    let bandwidth_radps = std::array::from_fn(|axis| {
+        let (reference, estimate) = &body[axis];
+        let valid = vec![true; reference.len()];
+        let c = welch.cross(reference, estimate, &valid).smoothed(1.0 / 6.0);
+        spectral::tracking_bandwidth(&freq, &c.ratio_db(), &c.coherence())
+            .radps
+            .unwrap_or(0.0)
+    });
+
+    // 60 s trailing means of estimate and truth, compared every second.
+    let window = (60.0 * GRID_HZ) as usize;
+    let mut sq = 0.0;
+    let mut count = 0.0;
+    for end in (window..pairs.len()).step_by(GRID_HZ as usize) {
+        let span = &pairs[end - window..end];
+        let mean = |f: &dyn Fn(&Pair) -> f64| span.iter().map(f).sum::<f64>() / span.len() as f64;
+        let dn = mean(&|p| p.1[0] - p.2[0]);
+        let de = mean(&|p| p.1[1] - p.2[1]);
+        sq += dn * dn + de * de;
+        count += 1.0;
+    }
+    GustRun {
+        bandwidth_radps,
+        sustained_rms_kt: (sq / count).sqrt() / KT_MPS,
+        nis_per_dof: nis / dof,
+        states: stage.filter().states(),
+        reinitialisations: stage.counters().reinitialisations,
+        non_finite,
+    }
+}
+
+#[test]
+fn the_estimator_with_the_gust_model_holds_a_flight_whose_truth_has_one() {
+    let r = fly("gust-closed", 11, 150.0, Some(Gust::PAPER_TABLE_3));
+    assert_eq!(r.states, heliwind_estimator::model::N_GUST);
+    assert_eq!((r.reinitialisations, r.non_finite), (0, 0), "{r:?}");
+    assert!(r.sustained_rms_kt < 1.0, "{r:?}");
+    // Body x is the Pitot's axis: tracked far beyond the lateral axis with or without the model.
+    assert!(r.bandwidth_radps[0] > 10.0, "{r:?}");
+}
+
+#[test]
+#[ignore = "minutes: prints the bandwidth with and without the gust model"]
+fn bandwidth_with_and_without_the_gust_model() {
+    let seeds: u64 = std::env::var("HELIWIND_GUST_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2);
+    let scenarios = std::env::var("HELIWIND_GUST_SCENARIOS")
+        .unwrap_or_else(|_| "gust-closed,gust-open,paper-closed".into());
+    for scenario in scenarios.split(',') {
+        for seed in 1..=seeds {
+            for (label, gust) in [("none", None), ("truth", Some(Gust::PAPER_TABLE_3))] {
+                let r = fly(scenario, seed, 360.0, gust);
+                println!(
+                    "{scenario:<13} seed {seed} [gust] {label:<6} bandwidth x {:5.1} y {:5.1} rad/s  60 s error {:.3} kt  NIS/dof {:.2}",
+                    r.bandwidth_radps[0], r.bandwidth_radps[1], r.sustained_rms_kt, r.nis_per_dof
+                );
+            }
+        }
+    }
+}
