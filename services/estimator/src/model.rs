@@ -56,6 +56,20 @@
 //! `V_i = U − U_w`, the x component of V_rel (Eq. 44; signed here, the filter handles the
 //! sensor's floor at 0). Inertial velocity `V_NED = Cᵀ V_B` (Eq. 6).
 //!
+//! # The dynamic gust model (method.md §7, Eqs. 46–53), with a `[gust]` table
+//! Four more states `x_g = [u_g v_g q_g r_g]` ([`GustState`], after the paper's 16) follow
+//! the body wind `V_wind = C W`: `u̇_g = (−u_g − U_w)/τ_ug`, `v̇_g = (−v_g − V_w)/τ_vg`,
+//! `q̇_g = (−q_g − k_qg^ug u̇_g)/τ_qg`, `ṙ_g = (−r_g − k_rg^vg v̇_g)/τ_rg` (Eq. 49's lower block
+//! solved), and the force, moment and flapping rows gain `A_q q_g + A_r r_g − M_g ẋ_g`
+//! (Eq. 48's top rows). How the paper's dimensions are read: Eq. 49's `I₁₃` is right and Eq. 53
+//! lost `w` (the state is the 13 of Eq. 13 plus the gust states, here after the wind); M_g of
+//! Eq. 63 has 6 rows, read as the force and moment rows `u v w p q r`; `A_q`, `A_r` are the q
+//! and r columns of A's aerodynamic rows (A66ᵃ, i.e. without the kinematic part, and A_H6),
+//! not of the attitude rows, which are kinematics (Eq. 12) and see only the body rates. The
+//! gust matrix stays `G = −A[:, u v w]` (the relative velocity of Eq. 24). In a sustained wind
+//! the gust states settle at `[−U_w −V_w 0 0]` and change nothing; the Pitot (Eq. 44) does not
+//! see them.
+//!
 //! Everything after construction is allocation-free, fixed-size and cannot fail.
 
 use heliwind_shared::frames::EulerTrig;
