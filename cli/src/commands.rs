@@ -73,6 +73,23 @@ pub struct SimArgs {
     pub out: Option<PathBuf>,
 }
 
+/// `heliwind identify`.
+#[derive(Debug, clap::Args)]
+pub struct IdentifyArgs {
+    /// The capture or log of an (open-loop) flight with `/truth/wind`.
+    pub capture: PathBuf,
+    /// The vehicle file of the flight (its linear model and installation).
+    #[arg(long)]
+    pub vehicle: PathBuf,
+    /// Where to write the vehicle file with the identified `[gust]` table.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the identification as one JSON document on stdout (parameters, Cramér–Rao
+    /// bounds, costs and the test and model responses) instead of the lines for people.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// `heliwind report`.
 #[derive(Debug, clap::Args)]
 pub struct ReportArgs {
@@ -422,6 +439,44 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         vehicle: a.vehicle,
         log_time: a.log_time,
     })
+}
+pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
+    use heliwind_report::identify::{self, IdentifyError};
+    refuse_output_over_inputs(
+        &a.out,
+        &given(&[
+            ("capture", Some(&a.capture)),
+            ("vehicle file", Some(&a.vehicle)),
+        ]),
+    )?;
+    check_output_file(&a.out)?;
+    let text = std::fs::read_to_string(&a.vehicle)
+        .map_err(|e| BadInput(format!("{}: {e}", a.vehicle.display())))?;
+    let vehicle = Vehicle::from_toml_str(&text, &a.vehicle.display().to_string())?;
+    let id = identify::identify(&a.capture, &vehicle).map_err(|e| match e {
+        IdentifyError::Fit(_) => anyhow::Error::from(e),
+        other => BadInput(other.to_string()).into(),
+    })?;
+    let out_text = identify::with_gust_table(&text, &id.gust);
+    // What is written must read back as the identified model.
+    let written = Vehicle::from_toml_str(&out_text, &a.out.display().to_string())
+        .context("the vehicle file with the identified [gust] table does not load")?;
+    if written.gust != Some(id.gust) {
+        bail!("the [gust] table written does not read back as identified");
+    }
+    std::fs::write(&a.out, &out_text).with_context(|| format!("writing {}", a.out.display()))?;
+    if a.json {
+        println!("{}", serde_json::to_string(&id)?);
+        return Ok(());
+    }
+    for line in id.lines() {
+        println!("{line}");
+    }
+    println!(
+        "{}: the vehicle file with the identified [gust] table",
+        a.out.display()
+    );
+    Ok(())
 }
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     let format = heliwind_report::PlotFormat::parse(&a.format).map_err(BadInput)?;

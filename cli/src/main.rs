@@ -32,6 +32,9 @@ enum Command {
     Report(commands::ReportArgs),
     /// The live service set under a small supervisor (for machines without systemd).
     Run(commands::RunArgs),
+    /// The paper's dynamic gust model identified from a flight with a wind reference; writes
+    /// the vehicle file with a `[gust]` table.
+    Identify(commands::IdentifyArgs),
     /// Vibration survey of a capture: IMU spectra, peaks and a ready-to-use notch config.
     Vibe(commands::VibeArgs),
     /// Record a live view (`heliwind run --live`) from the watching side into a log that
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Report(a) => commands::report(a),
         Command::Run(a) => commands::run(a),
         Command::Vibe(a) => commands::vibe(a),
+        Command::Identify(a) => commands::identify(a),
         Command::Record(a) => record::record(a),
         Command::Clean(a) => commands::clean(a),
     })

@@ -45,6 +45,7 @@ pub mod files;
 pub use heliwind_shared::frames;
 pub mod frequency;
 pub mod health;
+pub mod identify;
 pub mod lag;
 pub mod markdown;
 pub mod plot;

@@ -11,6 +11,8 @@ mod accuracy;
 mod bandwidth;
 // A log without a reference: a report of the estimate alone.
 mod no_reference;
+// The gust-model identification on simulated flights with a known truth.
+mod identify;
 // Short logs, gaps, non-finite samples, missing topics.
 mod robustness;
 // run_report and run_vibe on MCAP files written to disk.

@@ -1,0 +1,163 @@
+//! `heliwind identify` on simulated flights whose truth has a known gust model: what it
+//! recovers, what it says it cannot, and its errors on files that lack what it needs.
+
+use heliwind_report::identify::{self, Identification, IdentifyError};
+use heliwind_shared::vehicle::{Gust, Vehicle};
+use heliwind_sim::{Mismatch, Scenario};
+
+/// An open-loop flight of `minutes` whose truth is the vehicle file with `gust` as its gust
+/// model (every other model error off, the sensors as in the scenario).
+fn flight(
+    seed: u64,
+    minutes: f64,
+    gust: Option<Gust>,
+    dir: &std::path::Path,
+) -> std::path::PathBuf {
+    let mut s = Scenario::by_name("gust-open").unwrap();
+    s.truth = Mismatch {
+        gust_model: gust,
+        ..Mismatch::NONE
+    };
+    let path = dir.join(format!("gust-{seed}.mcap"));
+    heliwind_sim::write_capture(
+        &s,
+        &Vehicle::default_r50().unwrap(),
+        seed,
+        minutes * 60.0,
+        &path,
+    )
+    .unwrap();
+    path
+}
+
+fn run(seed: u64, gust: Option<Gust>) -> Identification {
+    let dir = tempfile::tempdir().unwrap();
+    let path = flight(seed, 6.0, gust, dir.path());
+    let id = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap();
+    for line in id.lines() {
+        println!("seed {seed}: {line}");
+    }
+    id
+}
+
+fn value(id: &Identification, name: &str) -> (f64, bool) {
+    let p = id.parameters.iter().find(|p| p.name == name).unwrap();
+    (p.value, p.identified)
+}
+
+fn within(value: f64, truth: f64, fraction: f64) -> bool {
+    (value - truth).abs() <= fraction * truth.abs()
+}
+
+#[test]
+fn the_truths_gust_model_is_recovered_on_three_seeds() {
+    let truth = Gust::PAPER_TABLE_3;
+    for seed in 1..=3 {
+        let id = run(seed, Some(truth));
+        let tau = id.gust.tau_s;
+        // The pairs (τ_ug, τ_qg) and (τ_vg, τ_rg) enter q_g and r_g symmetrically; only the
+        // small direct M_g terms of u̇_g, v̇_g tell them apart. Their sum and product are what
+        // the data fix.
+        for (a, b) in [(0, 2), (1, 3)] {
+            let (t_sum, t_product) = (
+                truth.tau_s[a] + truth.tau_s[b],
+                truth.tau_s[a] * truth.tau_s[b],
+            );
+            assert!(
+                within(tau[a] + tau[b], t_sum, 0.1),
+                "seed {seed}: τ[{a}] + τ[{b}] = {}",
+                tau[a] + tau[b]
+            );
+            assert!(
+                within(tau[a] * tau[b], t_product, 0.1),
+                "seed {seed}: τ[{a}]·τ[{b}] = {}",
+                tau[a] * tau[b]
+            );
+            for i in [a, b] {
+                assert!(
+                    within(tau[i], truth.tau_s[i], 0.25),
+                    "seed {seed}: τ[{i}] = {}",
+                    tau[i]
+                );
+            }
+        }
+        let (kq, kq_identified) = value(&id, "k_qg_ug");
+        assert!(
+            kq_identified && within(kq, truth.k_qg_ug, 0.1),
+            "seed {seed}: k_qg_ug {kq}"
+        );
+        // k_rg_vg within 20 %, or the tool says the data do not identify it.
+        let (kr, kr_identified) = value(&id, "k_rg_vg");
+        assert!(
+            !kr_identified || within(kr, truth.k_rg_vg, 0.2),
+            "seed {seed}: k_rg_vg {kr} reported as identified"
+        );
+        // The model fits every response it was given (Tischler: below 100 is a good fit).
+        assert!(
+            id.average_cost < 20.0,
+            "seed {seed}: average cost {}",
+            id.average_cost
+        );
+        assert!(id.responses.iter().all(|r| r.cost < 100.0), "seed {seed}");
+    }
+}
+
+#[test]
+fn a_helicopter_without_gust_dynamics_is_not_given_identified_time_constants() {
+    // The truth answers gusts as airspeed: the fit finds nothing the model lacks (a low cost)
+    // and must not claim time constants it cannot see.
+    let id = run(5, None);
+    assert!(id.average_cost < 20.0, "average cost {}", id.average_cost);
+    for p in &id.parameters {
+        if p.name.starts_with("tau") {
+            assert!(
+                !p.identified,
+                "{} = {} reported as identified",
+                p.name, p.value
+            );
+        }
+    }
+}
+
+#[test]
+fn a_capture_without_a_wind_reference_is_refused_naming_the_topic() {
+    use heliwind_shared::capture::CaptureWriter;
+    use heliwind_sim::Sample;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("no-wind.mcap");
+    let mut writer = CaptureWriter::create(&path).unwrap();
+    let s = Scenario::by_name("gust-open").unwrap();
+    heliwind_sim::simulate(
+        &s,
+        &Vehicle::default_r50().unwrap(),
+        1,
+        30.0,
+        &mut |sample| match sample {
+            Sample::Imu(m) => writer.write("/sensors/imu", &m).unwrap(),
+            Sample::Ins(m) => writer.write("/sensors/ins", &m).unwrap(),
+            Sample::Controls(m) => writer.write("/fcs/controls", &m).unwrap(),
+            _ => {}
+        },
+    )
+    .unwrap();
+    writer.finish().unwrap();
+    let err = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap_err();
+    assert!(matches!(err, IdentifyError::Data { .. }), "{err}");
+    assert!(err.to_string().contains("/truth/wind"), "{err}");
+    assert!(err.to_string().contains("no-wind.mcap"), "{err}");
+}
+
+#[test]
+fn the_gust_table_of_a_vehicle_file_is_replaced_and_reads_back() {
+    let text = heliwind_shared::vehicle::DEFAULT_VEHICLE_TOML;
+    let once = identify::with_gust_table(text, &Gust::PAPER_TABLE_3);
+    let mut other = Gust::PAPER_TABLE_3;
+    other.tau_s[0] = 0.5;
+    other.m_g[2][2] = -0.25;
+    let twice = identify::with_gust_table(&once, &other);
+    assert_eq!(twice.matches("[gust]").count(), 1, "{twice}");
+    let v = Vehicle::from_toml_str(&twice, "v.toml").unwrap();
+    assert_eq!(v.gust, Some(other));
+    let base = Vehicle::from_toml_str(text, "v.toml").unwrap();
+    assert_eq!((v.a, v.b, v.mass), (base.a, base.b, base.mass));
+}
