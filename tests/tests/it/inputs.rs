@@ -102,6 +102,23 @@ fn an_output_that_is_an_input_of_the_same_command_is_refused_and_the_input_survi
         &[p("vibe"), &capture, p("--out"), &capture],
         &["is the capture", "flight.mcap"],
     );
+    for (out, role) in [
+        (&vehicle, "is the vehicle file"),
+        (&capture, "is the capture"),
+    ] {
+        refused(
+            "heliwind",
+            &[
+                p("identify"),
+                &capture,
+                p("--vehicle"),
+                &vehicle,
+                p("--out"),
+                out,
+            ],
+            &[role],
+        );
+    }
     // A folder output that would write one of its files over the input.
     let named_like_output = capture_copy(dir.path(), "vibe.json");
     refused(

@@ -157,7 +157,14 @@ fn bandwidth_with_and_without_the_gust_model() {
         .unwrap_or_else(|_| "gust-closed,gust-open,paper-closed".into());
     for scenario in scenarios.split(',') {
         for seed in 1..=seeds {
-            for (label, gust) in [("none", None), ("truth", Some(Gust::PAPER_TABLE_3))] {
+            // HELIWIND_GUST_VEHICLE=FILE: the `[gust]` table of that file (e.g. one that
+            // `heliwind identify` wrote from another flight) as a third run.
+            let mut runs = vec![("none", None), ("truth", Some(Gust::PAPER_TABLE_3))];
+            if let Ok(path) = std::env::var("HELIWIND_GUST_VEHICLE") {
+                let v = Vehicle::load(std::path::Path::new(&path)).unwrap();
+                runs.push(("file", Some(v.gust.expect("the file has no [gust] table"))));
+            }
+            for (label, gust) in runs {
                 let r = fly(scenario, seed, 360.0, gust);
                 println!(
                     "{scenario:<13} seed {seed} [gust] {label:<6} bandwidth x {:5.1} y {:5.1} rad/s  60 s error {:.3} kt  NIS/dof {:.2}",
