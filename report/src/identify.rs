@@ -269,6 +269,7 @@ fn model_response(plant: &Plant, at: &ModelAt, p: &[f64]) -> [[C; 3]; 6] {
                 rhs[i] -= coupled * scale;
             }
         }
+        // `identify_from` refuses a model whose resolvent is singular at an analysis frequency.
         let x = at.lu.solve(&rhs).unwrap_or_else(SVector::zeros);
         let y = plant.outputs(&x, w);
         for (i, yi) in y.iter().enumerate() {
@@ -532,11 +533,15 @@ struct Test {
     segments: usize,
 }
 
-fn test_responses(s: &Signals, plant: &Plant) -> Option<Test> {
+/// The test responses, or why there are none.
+fn test_responses(s: &Signals, plant: &Plant) -> Result<Test, String> {
     let hop = NPERSEG / 2;
     let starts = spectral::segment_starts(&s.valid, NPERSEG, hop);
     if starts.is_empty() {
-        return None;
+        return Err(format!(
+            "no stretch of {:.1} s without a gap in IMU, INS, controls and wind",
+            NPERSEG as f64 / GRID_HZ
+        ));
     }
     let window = spectral::hann(NPERSEG);
     let fft = FftPlanner::<f64>::new().plan_fft_forward(NPERSEG);
@@ -552,14 +557,14 @@ fn test_responses(s: &Signals, plant: &Plant) -> Option<Test> {
             let mut h = [[C::new(0.0, 0.0); CONTROLS]; 6];
             for c in 0..CONTROLS {
                 let rhs = SVector::<C, STATES>::from_fn(|i, _| C::new(plant.b[(i, c)], 0.0));
-                let x = lu.solve(&rhs).unwrap_or_else(SVector::zeros);
+                let x = lu.solve(&rhs).ok_or_else(|| pole_at(w))?;
                 for (i, y) in plant.outputs(&x, w).iter().enumerate() {
                     h[i][c] = *y;
                 }
             }
-            h
+            Ok(h)
         })
-        .collect();
+        .collect::<Result<_, String>>()?;
     let mut bins = vec![Spectra::zero(); hi_bin - lo_bin + 1];
     let transform = |x: &[f64]| -> Vec<C> {
         let mut buf: Vec<C> = x
@@ -622,7 +627,15 @@ fn test_responses(s: &Signals, plant: &Plant) -> Option<Test> {
             test.coherence.push(coh);
         }
     }
-    Some(test)
+    Ok(test)
+}
+
+/// Why the linear model has no frequency response at `w`.
+fn pole_at(w: f64) -> String {
+    format!(
+        "the vehicle's linear model has a pole at jω = {w:.3} rad/s: its frequency response is \
+         not defined there"
+    )
 }
 
 fn db(h: C) -> f64 {
@@ -778,12 +791,9 @@ pub fn identify_from(
     let plant = Plant::of(vehicle);
     let s = signals(path, vehicle)?;
     let duration_s = s.valid.iter().filter(|v| **v).count() as f64 / GRID_HZ;
-    let test = test_responses(&s, &plant).ok_or_else(|| IdentifyError::Data {
+    let test = test_responses(&s, &plant).map_err(|reason| IdentifyError::Data {
         file: file.clone(),
-        reason: format!(
-            "no stretch of {:.1} s without a gap in IMU, INS, controls and wind",
-            NPERSEG as f64 / GRID_HZ
-        ),
+        reason,
     })?;
     let mut used = Vec::new();
     for output in 0..6 {
@@ -823,6 +833,12 @@ pub fn identify_from(
             lu: plant.resolvent(w),
         })
         .collect();
+    if let Some(pole) = at.iter().find(|a| !a.lu.is_invertible()) {
+        return Err(IdentifyError::Data {
+            file,
+            reason: pole_at(pole.w),
+        });
+    }
     let mut config = MPConfig::new();
     config.max_iter = 500;
     let mut fit = Fit {
