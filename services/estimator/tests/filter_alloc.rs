@@ -22,24 +22,36 @@ fn allocations_during(f: impl FnOnce()) -> u64 {
 
 #[test]
 fn a_filter_step_allocates_nothing_after_start_up() {
-    steps_allocate_nothing(&EstimatorConfig::builtin().unwrap());
+    steps_allocate_nothing(&EstimatorConfig::builtin().unwrap(), &r50());
+}
+
+#[test]
+fn a_filter_step_with_the_gust_model_allocates_nothing() {
+    let mut vehicle = r50();
+    vehicle.gust = Some(heliwind_shared::vehicle::Gust::PAPER_TABLE_3);
+    steps_allocate_nothing(&EstimatorConfig::builtin().unwrap(), &vehicle);
 }
 
 #[test]
 fn a_filter_step_of_the_accel_bias_model_allocates_nothing() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/accel-bias.toml");
-    steps_allocate_nothing(&EstimatorConfig::load(&path).unwrap());
+    steps_allocate_nothing(&EstimatorConfig::load(&path).unwrap(), &r50());
 }
 
-fn steps_allocate_nothing(config: &EstimatorConfig) {
+/// Steps of a stage for `vehicle` (the flight itself is the R-50's) with `config`.
+fn steps_allocate_nothing(config: &EstimatorConfig, vehicle: &heliwind_shared::vehicle::Vehicle) {
     // A wind from ahead so that every path runs: Pitot fused, INS fused, gates active.
     let messages = fly(&FlightSpec::hover(r50(), 20.0, [-5.0, 1.0, 0.0], 0.0, 31)).messages;
     let (warm, hot) = messages.split_at(messages.len() / 2);
-    let mut stage = Stage::new(&r50(), config).unwrap();
+    let mut stage = Stage::new(vehicle, config).unwrap();
     for m in warm {
         feed(&mut stage, m);
     }
     assert!(stage.filter().is_initialised());
+    assert_eq!(
+        stage.filter().gust_states().is_some(),
+        vehicle.gust.is_some()
+    );
     let mut estimates = 0u64;
     let mut flags = 0u32;
     let n = allocations_during(|| {
