@@ -11,6 +11,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, Write};
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use crate::messages::{
@@ -666,9 +667,17 @@ pub fn read_capture_bytes_from(
         });
     }
     let mut records = Vec::new();
-    let visited = visit(bytes, bytes.len() as u64, file, window, &|_| true, |r| {
-        records.push(r)
-    })?;
+    let visited = visit(
+        bytes,
+        bytes.len() as u64,
+        file,
+        window,
+        &mut |_, _| true,
+        |r| {
+            records.push(r);
+            ControlFlow::Continue(())
+        },
+    )?;
     let capture = Capture {
         records,
         ignored: visited.ignored,
@@ -695,7 +704,21 @@ pub struct Streamed {
 pub fn stream_capture(
     path: &Path,
     decode: &dyn Fn(&str) -> bool,
-    each: impl FnMut(Record),
+    mut each: impl FnMut(Record),
+) -> Result<Streamed, CaptureError> {
+    stream_capture_where(path, &mut |topic, _| decode(topic), |record| {
+        each(record);
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`stream_capture`] with the choice made per message: `decode(topic, log_time)` says whether
+/// it is decoded, and `each` may end the pass early ([`ControlFlow::Break`]; what was read is
+/// then returned as if the file ended there).
+pub fn stream_capture_where(
+    path: &Path,
+    decode: &mut dyn FnMut(&str, u64) -> bool,
+    each: impl FnMut(Record) -> ControlFlow<()>,
 ) -> Result<Streamed, CaptureError> {
     let file = path.display().to_string();
     let io = |error| CaptureError::Io {
@@ -726,6 +749,68 @@ pub fn stream_capture(
             metadata: visited.metadata,
         }),
     }
+}
+
+/// What the summary section of a capture says before any message is read.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CaptureIndex {
+    /// Messages per topic (of every channel on it), from the statistics record.
+    pub counts: BTreeMap<String, u64>,
+    /// The earliest message `log_time`, ns.
+    pub first_log_time: u64,
+}
+
+/// Reads the summary section of the MCAP file at `path` — it seeks to the end, reads no
+/// message — for the messages per topic and the first message time of its statistics. `None`
+/// when the file has no summary, a summary without statistics, or one that does not parse (a
+/// file cut short has none: its messages are then read to find where it ends). The summary's
+/// records are bounded by the file's size.
+///
+/// # Errors
+/// The file cannot be opened or read.
+pub fn read_index(path: &Path) -> Result<Option<CaptureIndex>, CaptureError> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    let file = path.display().to_string();
+    let io = |error| CaptureError::Io {
+        file: file.clone(),
+        error,
+    };
+    let mut handle = File::open(path).map_err(io)?;
+    let len = handle.metadata().map_err(io)?.len();
+    let options = SummaryReaderOptions::default()
+        .with_file_size(len)
+        .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX));
+    let mut reader = SummaryReader::new_with_options(options);
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(SummaryReadEvent::ReadRequest(n)) => {
+                let read = handle.read(reader.insert(n)).map_err(io)?;
+                reader.notify_read(read);
+            }
+            Ok(SummaryReadEvent::SeekRequest(to)) => {
+                let at = handle.seek(to).map_err(io)?;
+                reader.notify_seeked(at);
+            }
+            Err(_) => return Ok(None),
+        }
+    }
+    let Some(summary) = reader.finish() else {
+        return Ok(None);
+    };
+    let Some(stats) = summary.stats else {
+        return Ok(None);
+    };
+    let mut counts = BTreeMap::new();
+    for (id, n) in &stats.channel_message_counts {
+        let Some(channel) = summary.channels.get(id) else {
+            return Ok(None);
+        };
+        *counts.entry(channel.topic.clone()).or_insert(0) += n;
+    }
+    Ok(Some(CaptureIndex {
+        counts,
+        first_log_time: stats.message_start_time,
+    }))
 }
 
 /// The messages of `topics` only, read in one streaming pass (the others are counted, not
@@ -759,8 +844,8 @@ fn visit<R: Read>(
     len: u64,
     file: &str,
     window: std::ops::Range<u64>,
-    decode: &dyn Fn(&str) -> bool,
-    mut each: impl FnMut(Record),
+    decode: &mut dyn FnMut(&str, u64) -> bool,
+    mut each: impl FnMut(Record) -> ControlFlow<()>,
 ) -> Result<Visited, CaptureError> {
     let mut visited = Visited {
         ignored: BTreeMap::new(),
@@ -825,7 +910,7 @@ fn visit<R: Read>(
                 visited.counts.insert(topic.clone(), 1);
             }
         }
-        if !decode(&topic) {
+        if !decode(&topic, message.log_time) {
             continue;
         }
         let Some(schema) = schema_name
@@ -850,13 +935,16 @@ fn visit<R: Read>(
             }
             Some(Ok(decoded)) => {
                 visited.records += 1;
-                each(Record {
+                let flow = each(Record {
                     topic,
                     log_time: message.log_time,
                     publish_time: message.publish_time,
                     sequence: message.sequence,
                     message: decoded,
                 });
+                if flow.is_break() {
+                    break;
+                }
             }
         }
     }

@@ -2,14 +2,16 @@
 //! real time × rate, or as fast as the pipeline absorbs it (`--max`), paced by the consumers'
 //! acknowledgements so that nothing is dropped.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
 use heliwind_shared::capture::{
-    CaptureError, first_log_time, read_capture, read_capture_bytes_from,
+    CaptureError, CaptureIndex, first_log_time, read_capture, read_capture_bytes_from, read_index,
+    stream_capture_where,
 };
 use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::{self, Flow, IpcError, Subscriber, Wake, mono_ns};
@@ -19,8 +21,7 @@ use heliwind_shared::topics;
 
 use crate::pacing::{AckWindow, due_at};
 use crate::ports::Ports;
-use crate::source::{self, Sample, Stream};
-use crate::validate::Validator;
+use crate::source::{self, Intake, Merge, Sample, Stream};
 
 /// How the samples go out.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,49 +63,281 @@ pub const RESUME_MARGIN_NS: u64 = 1_000_000_000;
 /// ... and first up to this far ahead of it, ns; the rest is decoded while that plays.
 pub const RESUME_AHEAD_NS: u64 = 2_000_000_000;
 
-/// The rest of a capture, decoded in the background after a restart.
-type Rest = mpsc::Receiver<Result<Stream, CaptureError>>;
+/// Samples per hand-over from the capture reader thread.
+const BATCH: usize = 1024;
+/// Hand-overs in flight between the reader and the publisher: with [`BATCH`], what a streamed
+/// capture holds in memory besides the merge's skew.
+const BATCHES_IN_FLIGHT: usize = 4;
 
-/// The capture as a validated stream.
+/// Rejected samples by topic and reason.
+type Rejected = BTreeMap<(String, &'static str), u64>;
+
+/// What a capture reader thread hands over.
+enum Part {
+    /// The next samples in time order, and the rejections counted since the last part.
+    Samples {
+        samples: Vec<Sample>,
+        rejected: Rejected,
+    },
+    /// The capture is read to its end.
+    End,
+    /// The capture cannot be read on: the samples before were handed over.
+    Failed(anyhow::Error),
+}
+
+/// The validated samples of a capture in time order, as the publisher takes them: what is in
+/// memory, then what a reader thread still hands over.
+#[derive(Debug)]
+pub struct Feed {
+    ready: VecDeque<Sample>,
+    incoming: Option<mpsc::Receiver<Part>>,
+    rejected: Rejected,
+    /// Samples received so far.
+    received: u64,
+    first_t_ns: Option<u64>,
+    last_t_ns: u64,
+    last_imu_t_ns: Option<u64>,
+}
+
+impl std::fmt::Debug for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Part::Samples { samples, .. } => write!(f, "Samples({})", samples.len()),
+            Part::End => write!(f, "End"),
+            Part::Failed(e) => write!(f, "Failed({e})"),
+        }
+    }
+}
+
+impl Feed {
+    /// A feed of `stream`, then of what `incoming` hands over (`None`: nothing more).
+    fn new(stream: Stream, incoming: Option<mpsc::Receiver<Part>>) -> Self {
+        let mut feed = Feed {
+            ready: VecDeque::new(),
+            incoming,
+            rejected: Rejected::new(),
+            received: 0,
+            first_t_ns: None,
+            last_t_ns: 0,
+            last_imu_t_ns: None,
+        };
+        feed.take(stream.samples, stream.rejected);
+        feed
+    }
+
+    fn take(&mut self, samples: Vec<Sample>, rejected: Rejected) {
+        for (key, n) in rejected {
+            *self.rejected.entry(key).or_insert(0) += n;
+        }
+        if let (None, Some(first)) = (self.first_t_ns, samples.first()) {
+            self.first_t_ns = Some(first.message.t_ns());
+        }
+        if let Some(last) = samples.last() {
+            self.last_t_ns = last.message.t_ns();
+        }
+        if let Some(imu) = samples
+            .iter()
+            .rev()
+            .find(|s| s.topic == topics::SENSORS_IMU.name())
+        {
+            self.last_imu_t_ns = Some(imu.message.t_ns());
+        }
+        self.received += samples.len() as u64;
+        self.ready.extend(samples);
+    }
+
+    /// The next sample, waiting for the reader when it is behind. `None` at the end of the
+    /// capture, or when a stop is requested while it waits ([`Feed::at_end`] tells the two
+    /// apart).
+    ///
+    /// # Errors
+    /// The capture could not be read on (the samples before it were all handed out).
+    pub fn peek(&mut self) -> anyhow::Result<Option<&Sample>> {
+        while self.ready.is_empty() {
+            let Some(incoming) = &self.incoming else {
+                break;
+            };
+            match incoming.recv_timeout(Duration::from_millis(20)) {
+                Ok(Part::Samples { samples, rejected }) => self.take(samples, rejected),
+                Ok(Part::End) => self.incoming = None,
+                Ok(Part::Failed(e)) => {
+                    self.incoming = None;
+                    return Err(e);
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) if !ipc::signals::stop_requested() => {}
+                Err(mpsc::RecvTimeoutError::Timeout) => return Ok(None),
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    self.incoming = None;
+                    bail!("the capture reader stopped before the end of the capture");
+                }
+            }
+        }
+        Ok(self.ready.front())
+    }
+
+    /// Takes the sample [`Feed::peek`] showed.
+    pub fn pop(&mut self) -> Option<Sample> {
+        self.ready.pop_front()
+    }
+
+    /// Whether every sample of the capture has been taken.
+    pub fn at_end(&self) -> bool {
+        self.ready.is_empty() && self.incoming.is_none()
+    }
+
+    /// Rejected samples so far.
+    pub fn rejected_total(&self) -> u64 {
+        self.rejected.values().sum()
+    }
+
+    /// The time of the last sample received, ns: the capture's last once [`Feed::at_end`].
+    pub fn last_t_ns(&self) -> u64 {
+        self.last_t_ns
+    }
+}
+
+/// The capture, ready to publish.
 #[derive(Debug)]
 pub struct Loaded {
-    stream: Stream,
+    feed: Feed,
     /// The capture's first message time (its summary's statistics), under a supervisor's clock.
     origin_ns: Option<u64>,
     /// Messages a restarted bridge skipped undecoded: already past.
     skipped: u64,
-    /// After a restart: the part of the capture after `stream`, still being decoded.
-    rest: Option<Rest>,
 }
 
-/// Reads and validates the capture. Under a supervisor's clock after a restart
-/// (`follow_clock`, `HELIWIND_RESTARTS` > 0) the messages more than [`RESUME_MARGIN_NS`]
-/// before the flight's current time are skipped undecoded, the next [`RESUME_AHEAD_NS`] are
-/// decoded at once and the rest in a background thread while those play: a restart costs the
-/// time to reach the present, not to decode the flight again. The capture's time origin is its
-/// first message then (from the MCAP summary), at the first start as after a restart, so that
-/// both keep one schedule. A capture without statistics, or whose `log_time` is not its `t_ns`
-/// (the contract says it is), is read whole.
+/// Opens the capture for publishing. A capture with summary statistics (the contract's) is
+/// streamed: a reader thread decodes it one chunk at a time, validates in file order and puts
+/// the samples back into time order ([`source::Merge`]), a few thousand samples ahead of the
+/// publisher, so memory does not grow with the flight. Problems found before the first sample
+/// (a missing raw topic, by the summary; a first chunk that does not decode) refuse the capture
+/// before the bridge joins anything; one found later fails the replay after what came before.
+/// A capture without statistics is read whole first, as is one replayed under a supervisor's
+/// clock (`follow_clock`: `heliwind run`), which after a restart (`HELIWIND_RESTARTS` > 0)
+/// skips undecoded the messages more than [`RESUME_MARGIN_NS`] before the flight's current
+/// time, decodes the next [`RESUME_AHEAD_NS`] at once and the rest in a background thread
+/// while those play: a restart costs the time to reach the present, not to decode the flight
+/// again. The capture's time origin is then its first message (from the MCAP summary), at the
+/// first start as after a restart, so that both keep one schedule. A capture whose `log_time`
+/// is not its `t_ns` (the contract says it is) is read whole.
 ///
 /// # Errors
 /// A capture that cannot be read, or holds no valid sample (and none was skipped as past).
 pub fn load(opts: &ReplayOptions) -> anyhow::Result<Loaded> {
     let path = opts.capture.as_path();
     let file = path.display().to_string();
-    let mut loaded = load_from(opts, path, &file)?;
-    if loaded.stream.samples.is_empty()
-        && let Some(r) = loaded.rest.take()
-        && let Some(more) = wait_for_rest(r)?
-    {
-        loaded.stream.append(more);
-    }
+    let mut loaded = match opts.pacing {
+        Pacing::RealTime {
+            follow_clock: Some(_),
+            ..
+        } => load_from(opts, path, &file)?,
+        _ => match read_index(path)? {
+            Some(index) => streamed(opts, index, &file)?,
+            None => load_from(opts, path, &file)?,
+        },
+    };
+    let empty = loaded.feed.peek()?.is_none();
     // A restart after the end of the capture has nothing left to publish: that is no error.
-    if loaded.stream.samples.is_empty() && loaded.skipped == 0 {
+    if empty && loaded.skipped == 0 {
         bail!(BadInput(format!("{file}: no valid samples to publish")));
     }
     Ok(loaded)
 }
 
+/// The capture streamed by a reader thread (see [`load`]).
+fn streamed(opts: &ReplayOptions, index: CaptureIndex, file: &str) -> anyhow::Result<Loaded> {
+    for topic in topics::RAW_INPUTS {
+        if index.counts.get(topic).copied().unwrap_or(0) == 0 {
+            return Err(CaptureError::MissingTopic {
+                file: file.to_owned(),
+                topic: topic.to_owned(),
+            }
+            .into());
+        }
+    }
+    let (tx, rx) = mpsc::sync_channel(BATCHES_IN_FLIGHT);
+    let path = opts.capture.clone();
+    let file = file.to_owned();
+    let offset = opts.ins_offset_m;
+    std::thread::Builder::new()
+        .name("capture-reader".into())
+        .spawn(move || {
+            let end = match read_merged(&path, &file, offset, &index, &tx) {
+                Ok(()) => Part::End,
+                Err(e) => Part::Failed(e),
+            };
+            let _ = tx.send(end);
+        })
+        .context("starting the capture reader thread")?;
+    Ok(Loaded {
+        feed: Feed::new(Stream::default(), Some(rx)),
+        origin_ns: None,
+        skipped: 0,
+    })
+}
+
+/// The reader thread of a streamed capture: one pass in file order through the [`source::Intake`]
+/// and the [`source::Merge`], handing over [`BATCH`] samples at a time; it ends early when the
+/// publisher is gone.
+fn read_merged(
+    path: &Path,
+    file: &str,
+    ins_offset_m: [f64; 3],
+    index: &CaptureIndex,
+    tx: &mpsc::SyncSender<Part>,
+) -> anyhow::Result<()> {
+    let mut merge = Merge::new(Some(&index.counts));
+    let mut intake = Intake::new(ins_offset_m);
+    let mut batch = Vec::with_capacity(BATCH);
+    let mut mismatch = None;
+    let hand_over = |batch: &mut Vec<Sample>, intake: &mut Intake| {
+        let samples = std::mem::replace(batch, Vec::with_capacity(BATCH));
+        let rejected = std::mem::take(&mut intake.rejected);
+        tx.send(Part::Samples { samples, rejected }).is_ok()
+    };
+    stream_capture_where(
+        path,
+        &mut |topic, _| source::rank(topic).is_some(),
+        |record| {
+            let Some(rank) = source::rank(&record.topic) else {
+                return ControlFlow::Continue(());
+            };
+            if let Err(e) = merge.met(rank) {
+                mismatch = Some(e);
+                return ControlFlow::Break(());
+            }
+            if let Some(sample) = intake.take(rank, record.message) {
+                merge.push(rank, sample);
+            }
+            loop {
+                match merge.pop(false) {
+                    Ok(Some(sample)) => batch.push(sample),
+                    Ok(None) => return ControlFlow::Continue(()),
+                    Err(e) => {
+                        mismatch = Some(e);
+                        return ControlFlow::Break(());
+                    }
+                }
+                if batch.len() == BATCH && !hand_over(&mut batch, &mut intake) {
+                    return ControlFlow::Break(());
+                }
+            }
+        },
+    )?;
+    if let Some(e) = mismatch {
+        bail!(BadInput(format!("{file}: {e}")));
+    }
+    while let Some(sample) = merge
+        .pop(true)
+        .map_err(|e| BadInput(format!("{file}: {e}")))?
+    {
+        batch.push(sample);
+    }
+    hand_over(&mut batch, &mut intake);
+    Ok(())
+}
+
+/// The capture read whole first (see [`load`]).
 fn load_from(opts: &ReplayOptions, path: &Path, file: &str) -> anyhow::Result<Loaded> {
     let bytes = std::fs::read(path).map_err(|error| CaptureError::Io {
         file: file.to_owned(),
@@ -119,7 +352,7 @@ fn load_from(opts: &ReplayOptions, path: &Path, file: &str) -> anyhow::Result<Lo
     let restarted = std::env::var(ipc::RESTARTS_ENV).is_ok_and(|r| r != "0");
     let whole = || -> anyhow::Result<Loaded> {
         let capture = read_capture(path)?;
-        let stream = source::from_capture(&capture, file, offset, &mut Validator::default())?;
+        let stream = source::from_capture(&capture, file, offset)?;
         // The first message's `t_ns`: its `log_time` where the file keeps the contract (so a
         // restart, which reads the summary's, keeps the same schedule), else its own.
         let first_t_ns = capture.records.iter().map(|r| r.message.t_ns()).min();
@@ -128,14 +361,13 @@ fn load_from(opts: &ReplayOptions, path: &Path, file: &str) -> anyhow::Result<Lo
             .iter()
             .all(|r| r.log_time == r.message.t_ns());
         Ok(Loaded {
-            stream,
+            feed: Feed::new(stream, None),
             origin_ns: follow_clock.and(if on_vehicle_clock {
                 origin_ns
             } else {
                 first_t_ns
             }),
             skipped: 0,
-            rest: None,
         })
     };
     let (Some(epoch), Some(origin), true) = (follow_clock, origin_ns, restarted) else {
@@ -156,46 +388,35 @@ fn load_from(opts: &ReplayOptions, path: &Path, file: &str) -> anyhow::Result<Lo
         tracing::warn!("{file}: log_time is not t_ns; reading the whole capture");
         return whole();
     }
-    let mut validator = Validator::default();
-    let mut gyro = [0.0; 3];
-    let stream = source::from_capture_part(&capture, offset, &mut validator, &mut gyro);
+    let mut intake = Intake::new(offset);
+    let stream = source::from_capture_part(&capture, &mut intake);
     let (tx, rx) = mpsc::sync_channel(1);
     let file = file.to_owned();
     std::thread::Builder::new()
         .name("capture-rest".into())
         .spawn(move || {
-            let rest = read_capture_bytes_from(&bytes, &file, until..u64::MAX).and_then(
-                |(capture, problem, _)| match problem {
-                    Some(problem) => Err(problem),
-                    None => Ok(source::from_capture_part(
-                        &capture,
-                        offset,
-                        &mut validator,
-                        &mut gyro,
-                    )),
-                },
-            );
-            let _ = tx.send(rest);
+            let part = match read_capture_bytes_from(&bytes, &file, until..u64::MAX) {
+                Ok((_, Some(problem), _)) => Part::Failed(problem.into()),
+                Err(e) => Part::Failed(e.into()),
+                Ok((capture, None, _)) => {
+                    let rest = source::from_capture_part(&capture, &mut intake);
+                    Part::Samples {
+                        samples: rest.samples,
+                        rejected: rest.rejected,
+                    }
+                }
+            };
+            let failed = matches!(part, Part::Failed(_));
+            if tx.send(part).is_ok() && !failed {
+                let _ = tx.send(Part::End);
+            }
         })
         .context("starting the capture reader thread")?;
     Ok(Loaded {
-        stream,
+        feed: Feed::new(stream, Some(rx)),
         origin_ns,
         skipped,
-        rest: Some(rx),
     })
-}
-
-/// Waits for the rest of the capture (a stop request ends the wait with nothing).
-fn wait_for_rest(rest: Rest) -> anyhow::Result<Option<Stream>> {
-    loop {
-        match rest.recv_timeout(Duration::from_millis(20)) {
-            Ok(stream) => return Ok(Some(stream?)),
-            Err(mpsc::RecvTimeoutError::Timeout) if !ipc::signals::stop_requested() => {}
-            Err(mpsc::RecvTimeoutError::Timeout) => return Ok(None),
-            Err(mpsc::RecvTimeoutError::Disconnected) => bail!("the capture reader stopped"),
-        }
-    }
 }
 
 /// Publishes the loaded capture into the pipeline of `service` and returns the run summary
@@ -209,10 +430,9 @@ pub fn publish(
     service: &mut Service,
 ) -> anyhow::Result<serde_json::Value> {
     let Loaded {
-        mut stream,
+        mut feed,
         origin_ns,
         skipped,
-        mut rest,
     } = loaded;
     let pace_on: Vec<&str> = opts
         .pace_on
@@ -233,49 +453,43 @@ pub fn publish(
 
     let started = Instant::now();
     let mut window = AckWindow::new(&pace_on, opts.window_ns, opts.stall_ns, mono_ns());
-    service.counters().rejected = stream.rejected_total() + skipped;
+    let mut to = Destination {
+        ports: &mut ports,
+        progress: &progress,
+        window: &mut window,
+        service,
+        skipped,
+        late: 0,
+    };
     let published = match opts.pacing {
-        Pacing::Max => {
-            if let Some(r) = rest.take()
-                && let Some(more) = wait_for_rest(r)?
-            {
-                stream.append(more);
-            }
-            publish_paced(&stream, &mut ports, &progress, &mut window, service)?
-        }
+        Pacing::Max => publish_paced(&mut feed, &mut to)?,
         Pacing::RealTime { rate, follow_clock } => {
             let timing = RealTime {
                 rate,
                 follow_clock,
                 origin_ns,
             };
-            let mut to = Destination {
-                ports: &mut ports,
-                progress: &progress,
-                window: &mut window,
-                service,
-            };
-            publish_timed(&mut stream, rest, &mut to, timing)?
+            publish_timed(&mut feed, &mut to, timing)?
         }
     };
+    let late = to.late;
     service.finish()?;
-    let rejected = service.counters().rejected;
     let total = published.values().sum::<u64>();
-    let first_t = stream.samples.first().map_or(0, |s| s.message.t_ns());
-    let last_t = stream.samples.last().map_or(0, |s| s.message.t_ns());
+    let first_t = feed.first_t_ns.unwrap_or(0);
+    let last_t = feed.last_t_ns();
     let (cpu_s, peak_rss_kib) = heliwind_shared::service::own_usage();
     Ok(serde_json::json!({
         "capture": opts.capture.display().to_string(),
         "published": published,
         "published_total": total,
-        "rejected": stream.rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
-        "rejected_total": stream.rejected_total(),
-        "late_skipped": rejected - stream.rejected_total(),
+        "rejected": feed.rejected.iter().map(|((t, r), n)| (format!("{t}:{r}"), *n)).collect::<BTreeMap<_, _>>(),
+        "rejected_total": feed.rejected_total(),
+        "late_skipped": late + skipped,
         "resume_skipped": skipped,
         "stalls": window.stalls(),
         "stalled": window.stalled(),
-        "complete": total == stream.samples.len() as u64 && window.stalls() == 0,
-        "last_imu_t_ns": stream.last_imu_t_ns,
+        "complete": feed.at_end() && total == feed.received && window.stalls() == 0,
+        "last_imu_t_ns": feed.last_imu_t_ns,
         "wall_s": started.elapsed().as_secs_f64(),
         "vehicle_s": last_t.saturating_sub(first_t) as f64 * 1e-9,
         "cpu_s": cpu_s,
@@ -292,12 +506,37 @@ struct RealTime {
     origin_ns: Option<u64>,
 }
 
-/// Where a timed replay's samples go, and who acknowledges them.
+/// Where a replay's samples go, who acknowledges them, and what was not published.
 struct Destination<'a> {
     ports: &'a mut Ports,
     progress: &'a [Subscriber<Progress>],
     window: &'a mut AckWindow,
     service: &'a mut Service,
+    /// Messages a restarted bridge skipped undecoded.
+    skipped: u64,
+    /// Samples skipped because they were due more than 200 ms ago (a restart).
+    late: u64,
+}
+
+impl Destination<'_> {
+    /// Publishes `sample` and counts it.
+    fn publish(
+        &mut self,
+        sample: &Sample,
+        published: &mut BTreeMap<String, u64>,
+    ) -> anyhow::Result<()> {
+        self.ports.publish(sample)?;
+        *published.entry(sample.topic.to_owned()).or_insert(0) += 1;
+        let counters = self.service.counters();
+        counters.t_ns = sample.message.t_ns();
+        counters.published += 1;
+        Ok(())
+    }
+
+    /// Health's `rejected`: what validation refused and what was skipped, so far.
+    fn count_rejected(&mut self, feed: &Feed) {
+        self.service.counters().rejected = feed.rejected_total() + self.skipped + self.late;
+    }
 }
 
 /// Waits until every raw topic has the subscribers the paced consumers open, and every paced
@@ -352,73 +591,72 @@ fn drain_progress(
     Ok(())
 }
 
-fn count(published: &mut BTreeMap<String, u64>, sample: &Sample) {
-    *published.entry(sample.topic.to_owned()).or_insert(0) += 1;
-}
-
 fn publish_paced(
-    stream: &Stream,
-    ports: &mut Ports,
-    progress: &[Subscriber<Progress>],
-    window: &mut AckWindow,
-    service: &mut Service,
+    feed: &mut Feed,
+    to: &mut Destination<'_>,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
-    let first_t = stream.samples[0].message.t_ns();
-    let last_t = stream.last_t_ns();
-    let mut next = 0usize;
     let mut published = BTreeMap::new();
-    let listeners: Vec<_> = progress.iter().filter_map(|p| p.listener()).collect();
+    let Some(first_t) = feed.peek()?.map(|s| s.message.t_ns()) else {
+        return Ok(published);
+    };
+    let listeners: Vec<_> = to.progress.iter().filter_map(|p| p.listener()).collect();
     if listeners.is_empty() {
         // Nobody to pace on: publish everything at once.
-        for s in &stream.samples {
-            ports.publish(s)?;
-            count(&mut published, s);
+        while feed.peek()?.is_some() {
+            let Some(sample) = feed.pop() else { break };
+            to.publish(&sample, &mut published)?;
         }
-        ports.watermark.announce(None, last_t)?;
+        to.count_rejected(feed);
+        to.ports.watermark.announce(None, feed.last_t_ns())?;
         return Ok(published);
     }
     // Before the first sample: the consumers may acknowledge the time before it.
-    ports.watermark.announce(stream.samples.first(), last_t)?;
+    let next = feed.peek()?.copied();
+    to.ports
+        .watermark
+        .announce(next.as_ref(), feed.last_t_ns())?;
     ipc::event_loop(
         &listeners,
         Duration::from_millis(20),
         |wake| -> anyhow::Result<Flow> {
-            drain_progress(progress, window)?;
-            while let Some(sample) = stream.samples.get(next) {
-                if !window.may_publish(sample.message.t_ns(), first_t, mono_ns()) {
+            drain_progress(to.progress, to.window)?;
+            while let Some(sample) = feed.peek()? {
+                if !to
+                    .window
+                    .may_publish(sample.message.t_ns(), first_t, mono_ns())
+                {
                     break;
                 }
-                ports.publish(sample)?;
-                count(&mut published, sample);
-                service.counters().t_ns = sample.message.t_ns();
-                next += 1;
+                let sample = *sample;
+                feed.pop();
+                to.publish(&sample, &mut published)?;
             }
-            ports.watermark.announce(stream.samples.get(next), last_t)?;
-            service.counters().published = next as u64;
+            let next = feed.peek()?.copied();
+            to.ports
+                .watermark
+                .announce(next.as_ref(), feed.last_t_ns())?;
+            to.count_rejected(feed);
             if wake == Wake::Tick {
-                service.tick()?;
+                to.service.tick()?;
             }
-            if next == stream.samples.len() && window.all_reached(last_t, mono_ns()) {
+            if feed.at_end() && to.window.all_reached(feed.last_t_ns(), mono_ns()) {
                 return Ok(Flow::Stop);
             }
             Ok(Flow::Continue)
         },
     )?;
-    if next < stream.samples.len() {
+    if !feed.at_end() {
         tracing::warn!(
-            published = next,
-            total = stream.samples.len(),
+            published = published.values().sum::<u64>(),
             "stopped before the end of the capture"
         );
     }
     Ok(published)
 }
 
-/// Publishes `stream` at real time × rate, then `rest` (the part of the capture still being
-/// decoded after a restart) when it comes.
+/// Publishes the feed at real time × rate.
 fn publish_timed(
-    stream: &mut Stream,
-    mut rest: Option<Rest>,
+    feed: &mut Feed,
     to: &mut Destination<'_>,
     timing: RealTime,
 ) -> anyhow::Result<BTreeMap<String, u64>> {
@@ -433,33 +671,19 @@ fn publish_timed(
         )));
     }
     let mut published = BTreeMap::new();
-    let Some(first) = stream.samples.first() else {
+    let Some(first) = feed.peek()? else {
         return Ok(published);
     };
     let first_t = origin_ns.unwrap_or(first.message.t_ns());
     let start = follow_clock.unwrap_or_else(mono_ns);
-    let mut last_t = stream.last_t_ns();
-    let mut skipped = 0u64;
-    let mut k = 0;
-    loop {
-        if k == stream.samples.len()
-            && let Some(r) = rest.take()
-            && let Some(more) = wait_for_rest(r)?
-        {
-            stream.append(more);
-            last_t = stream.last_t_ns();
-        }
-        let Some(&sample) = stream.samples.get(k) else {
-            break;
-        };
-        k += 1;
-        let sample = &sample;
+    while feed.peek()?.is_some() {
+        let Some(sample) = feed.pop() else { break };
         let due = due_at(sample.message.t_ns(), first_t, start, rate);
         // Following a supervisor's clock after a restart: what is already past is skipped.
         if follow_clock.is_some() && mono_ns() > due.saturating_add(200_000_000) {
-            skipped += 1;
+            to.late += 1;
             // Counted in health beside the rejected samples, and in the summary.
-            to.service.counters().rejected += 1;
+            to.count_rejected(feed);
             continue;
         }
         loop {
@@ -474,25 +698,26 @@ fn publish_timed(
             std::thread::sleep(Duration::from_nanos((due - now).min(100_000_000)));
             to.service.tick()?;
         }
-        to.ports.publish(sample)?;
-        count(&mut published, sample);
-        let counters = to.service.counters();
-        counters.t_ns = sample.message.t_ns();
-        counters.published += 1;
+        to.publish(&sample, &mut published)?;
+        to.count_rejected(feed);
         // In real time the consumers are driven by the samples themselves; the watermark, at
         // most every 20 ms of flight, carries them across holes in their inputs.
-        let next = stream.samples.get(k);
-        if to.ports.watermark.due(sample.message.t_ns()) || next.is_none() {
-            to.ports.watermark.announce(next, last_t)?;
+        let due_watermark = to.ports.watermark.due(sample.message.t_ns());
+        let next = feed.peek()?.copied();
+        if due_watermark || next.is_none() {
+            to.ports
+                .watermark
+                .announce(next.as_ref(), feed.last_t_ns())?;
         }
     }
-    if skipped > 0 {
+    if to.late > 0 {
         tracing::warn!(
-            skipped,
+            skipped = to.late,
             "skipped the samples more than 200 ms late (a restart follows the flight's clock)"
         );
     }
     // Let the consumers finish what they have.
+    let last_t = feed.last_t_ns();
     let deadline = Instant::now() + Duration::from_secs(10);
     while !to.progress.is_empty() && Instant::now() < deadline && !ipc::signals::stop_requested() {
         drain_progress(to.progress, to.window)?;

@@ -13,7 +13,6 @@ use heliwind_estimator::inbox::Inbox;
 use heliwind_estimator::stage::Stage;
 use heliwind_notch_filter::{NotchConfig, NotchStage};
 use heliwind_sensor_bridge::source;
-use heliwind_sensor_bridge::validate::Validator;
 use heliwind_shared::capture::{AnyMessage, read_capture};
 use heliwind_shared::messages::{WindEstimate, WindReport};
 use heliwind_shared::topics;
@@ -37,8 +36,7 @@ struct Outputs {
 /// The capture through the stages in the order the services apply them.
 fn in_process() -> Outputs {
     let capture = read_capture(&data(CAPTURE)).unwrap();
-    let stream =
-        source::from_capture(&capture, CAPTURE, [0.0; 3], &mut Validator::default()).unwrap();
+    let stream = source::from_capture(&capture, CAPTURE, [0.0; 3]).unwrap();
     let vehicle = Vehicle::load(&data(VEHICLE)).unwrap();
     let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
     let mut estimator = Stage::new(&vehicle, &EstimatorConfig::builtin().unwrap()).unwrap();
