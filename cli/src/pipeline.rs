@@ -18,6 +18,7 @@ use anyhow::{Context as _, bail};
 use heliwind_shared::capture::{AnyMessage, CaptureError, MetadataRecord, stream_capture};
 use heliwind_shared::cli::BadInput;
 use heliwind_shared::ipc::{self, Context};
+use heliwind_shared::latency::Latency;
 use heliwind_shared::messages::{Health, NotchStatus};
 use heliwind_shared::namespace;
 use heliwind_shared::topics;
@@ -481,7 +482,7 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
 }
 
 /// What the replay summary takes from a log, gathered in one streaming pass so that memory
-/// does not grow with the flight (8 bytes per estimate for the latency quantiles).
+/// does not grow with the flight (the latency quantiles from a histogram of 10 µs bins).
 #[derive(Debug, Clone, Default)]
 pub struct LogDigest {
     /// Messages per topic.
@@ -490,8 +491,8 @@ pub struct LogDigest {
     pub last_health: BTreeMap<String, Health>,
     /// The notch filter's status messages (1 Hz).
     pub notch: Vec<NotchStatus>,
-    /// IMU ingest → arrival at the logger of every estimate that carries its ingest time, ns.
-    pub estimate_latency_ns: Vec<u64>,
+    /// IMU ingest → arrival at the logger of every estimate that carries its ingest time.
+    pub estimate_latency: Latency,
 }
 
 impl LogDigest {
@@ -511,8 +512,8 @@ impl LogDigest {
             AnyMessage::NotchStatus(n) => digest.notch.push(n),
             AnyMessage::WindEstimate(e) if e.ingest_ns > 0 => {
                 digest
-                    .estimate_latency_ns
-                    .push(r.publish_time.saturating_sub(e.ingest_ns));
+                    .estimate_latency
+                    .record(r.publish_time.saturating_sub(e.ingest_ns));
             }
             _ => {}
         })?;
@@ -691,15 +692,13 @@ pub fn print_summary(plan: &ReplayPlan, outcome: &ReplayOutcome) {
             r.peak_rss_kib as f64 / 1024.0
         );
     }
-    let mut latencies = log.estimate_latency_ns.clone();
-    if !latencies.is_empty() {
-        latencies.sort_unstable();
-        let q = |p: f64| latencies[((latencies.len() - 1) as f64 * p) as usize] as f64 * 1e-6;
+    let latency = &log.estimate_latency;
+    if latency.samples() > 0 {
         println!(
-            "  latency IMU ingest → estimate at the logger: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
-            q(0.5),
-            q(0.99),
-            q(1.0)
+            "  latency IMU ingest → estimate at the logger: p50 {:.2} ms, p99 {:.2} ms, max {:.3} ms",
+            latency.quantile_ms(0.5),
+            latency.quantile_ms(0.99),
+            latency.quantile_ms(1.0)
         );
     }
 }

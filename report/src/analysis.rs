@@ -4,7 +4,9 @@
 //! ([`crate::turbulence`]) and the filter health ([`crate::health`]). The result is the
 //! [`Summary`] plus the [`Curves`] the plots draw.
 
-use heliwind_shared::capture::Capture;
+use std::path::Path;
+
+use heliwind_shared::capture::{AnyMessage, Capture, CaptureError, MetadataRecord, stream_capture};
 use heliwind_shared::limits;
 use heliwind_shared::messages::{Anemometer, TruthWind, WindEstimate, WindReport};
 use heliwind_shared::topics;
@@ -139,15 +141,72 @@ pub fn analyse_with_curves(
     capture: &Capture,
     reference: ReferenceChoice,
 ) -> Result<Analysis, AnalysisError> {
-    let mut estimates: Vec<WindEstimate> = capture.messages(ESTIMATE_TOPIC);
+    analyse_inputs(LogInputs::from_capture(capture), reference)
+}
+
+/// The messages of the [`TOPICS`] the analysis reads, typed: what a log costs in memory before
+/// the analysis (a fraction of the decoded records it is read from).
+#[derive(Debug, Clone, Default)]
+pub struct LogInputs {
+    /// `/estimate/wind`.
+    pub estimates: Vec<WindEstimate>,
+    /// `/truth/wind`.
+    pub truth: Vec<TruthWind>,
+    /// `/reference/anemometer`.
+    pub anemometer: Vec<Anemometer>,
+    /// `/wind/report`.
+    pub reports: Vec<WindReport>,
+}
+
+impl LogInputs {
+    /// The inputs of a capture in memory.
+    pub fn from_capture(capture: &Capture) -> Self {
+        LogInputs {
+            estimates: capture.messages(ESTIMATE_TOPIC),
+            truth: capture.messages(ReferenceKind::Truth.topic()),
+            anemometer: capture.messages(ReferenceKind::Anemometer.topic()),
+            reports: capture.messages(WIND_REPORT_TOPIC),
+        }
+    }
+
+    /// Reads the inputs of the log at `path` in one streaming pass (no other topic is decoded),
+    /// with the log's metadata records.
+    ///
+    /// # Errors
+    /// As [`heliwind_shared::capture::stream_capture`].
+    pub fn read(path: &Path) -> Result<(Self, Vec<MetadataRecord>), CaptureError> {
+        let mut inputs = LogInputs::default();
+        let streamed = stream_capture(path, &|t| TOPICS.contains(&t), |r| match r.message {
+            AnyMessage::WindEstimate(m) if r.topic == ESTIMATE_TOPIC => inputs.estimates.push(m),
+            AnyMessage::TruthWind(m) => inputs.truth.push(m),
+            AnyMessage::Anemometer(m) => inputs.anemometer.push(m),
+            AnyMessage::WindReport(m) if r.topic == WIND_REPORT_TOPIC => inputs.reports.push(m),
+            _ => {}
+        })?;
+        Ok((inputs, streamed.metadata))
+    }
+}
+
+/// [`analyse_with_curves`] on inputs already read.
+///
+/// # Errors
+/// As [`analyse`].
+pub fn analyse_inputs(
+    inputs: LogInputs,
+    reference: ReferenceChoice,
+) -> Result<Analysis, AnalysisError> {
+    let LogInputs {
+        mut estimates,
+        truth,
+        anemometer,
+        reports,
+    } = inputs;
     if estimates.is_empty() {
         return Err(AnalysisError::NoEstimate {
             topic: ESTIMATE_TOPIC,
         });
     }
     estimates.sort_by_key(|e| e.t_ns);
-    let truth: Vec<TruthWind> = capture.messages(ReferenceKind::Truth.topic());
-    let anemometer: Vec<Anemometer> = capture.messages(ReferenceKind::Anemometer.topic());
     let kind = match reference {
         ReferenceChoice::Auto if !truth.is_empty() => Some(ReferenceKind::Truth),
         ReferenceChoice::Auto if !anemometer.is_empty() => Some(ReferenceKind::Anemometer),
@@ -326,7 +385,6 @@ pub fn analyse_with_curves(
         notes.push(format!("turbulence: {n}"));
     }
     let (filter, filter_curves) = health::summarise(&est.steps);
-    let reports: Vec<WindReport> = capture.messages(WIND_REPORT_TOPIC);
     let wind_report_check = accuracy::check_wind_reports(&est.wind, &reports, t0_ns);
 
     let nan_or = |v: Option<[f64; 3]>, k: usize| v.map_or(f64::NAN, |v| v[k]);

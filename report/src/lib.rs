@@ -118,15 +118,15 @@ pub fn run_report(
     reference: ReferenceChoice,
     format: files::PlotFormat,
 ) -> Result<ReportSummary, ReportError> {
-    let capture = heliwind_shared::capture::read_topics(log, &analysis::TOPICS)?;
+    let (inputs, metadata) = analysis::LogInputs::read(log)?;
     let mut analysis =
-        analyse_with_curves(&capture, reference).map_err(|source| ReportError::Analysis {
+        analysis::analyse_inputs(inputs, reference).map_err(|source| ReportError::Analysis {
             file: log.display().to_string(),
             source,
         })?;
     create_dir(out_dir)?;
     analysis.summary.file = Some(log.display().to_string());
-    analysis.summary.provenance = summary::Provenance::from_metadata(&capture.metadata);
+    analysis.summary.provenance = summary::Provenance::from_metadata(&metadata);
     let plots = plot::draw_report(&analysis, out_dir, format)?;
     analysis.summary.plots = plots.clone();
     let mut files: Vec<PathBuf> = plots.iter().map(|p| out_dir.join(p)).collect();

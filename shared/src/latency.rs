@@ -1,5 +1,7 @@
-//! The estimator's publication latency (IMU ingest → estimate published), as a histogram the
-//! service writes at exit (`--latency-report`). Allocated once; recording allocates nothing.
+//! A latency histogram: the estimator's publication latency (IMU ingest → estimate published),
+//! which the service writes at exit (`--latency-report`), and the replay summary's IMU ingest →
+//! arrival at the logger. Allocated once (80 kB); recording allocates nothing, so its memory
+//! does not grow with the flight.
 
 use std::path::Path;
 

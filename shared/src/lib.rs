@@ -13,6 +13,7 @@
 //! - `mavlink` (feature `mavlink`): the link helpers sensor-bridge and downlink share;
 //! - `live` (feature `live`): a client of the live view (Foxglove's WebSocket protocol);
 //! - [`limits`]: the physical ranges of the signals;
+//! - [`latency`]: a latency histogram of fixed size (quantiles without keeping the samples);
 //! - [`cli`]: arguments every binary shares, telemetry set-up, exit codes, output checks.
 
 pub mod capture;
@@ -20,6 +21,7 @@ pub mod cli;
 pub mod config;
 pub mod frames;
 pub mod ipc;
+pub mod latency;
 pub mod limits;
 #[cfg(feature = "live")]
 pub mod live;

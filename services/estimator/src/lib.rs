@@ -8,14 +8,12 @@
 //! - [`config`]: the filter's TOML configuration (`estimator.toml`);
 //! - [`stage`]: messages in, estimate and state out — no IPC, no clock;
 //! - [`inbox`]: puts the input topics back into one time order (the determinism of a replay);
-//! - [`latency`]: the histogram of IMU ingest → estimate published;
 //! - [`ports`]: the service's ports and one pass of its loop;
 //! - [`realtime`]: memory locking, real-time priority and CPU affinity for the service.
 
 pub mod config;
 pub mod filter;
 pub mod inbox;
-pub mod latency;
 pub mod model;
 pub mod ports;
 pub mod realtime;

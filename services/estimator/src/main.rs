@@ -7,11 +7,11 @@ use anyhow::Context as _;
 use clap::Parser;
 use heliwind_estimator::config::{EstimatorConfig, WakeMode};
 use heliwind_estimator::inbox::Inbox;
-use heliwind_estimator::latency::Latency;
 use heliwind_estimator::ports::Ports;
 use heliwind_estimator::realtime::{self, Realtime};
 use heliwind_estimator::stage::Stage;
 use heliwind_shared::cli::ServiceArgs;
+use heliwind_shared::latency::Latency;
 use heliwind_shared::service::{self, Pass, Service};
 use heliwind_shared::vehicle::Vehicle;
 

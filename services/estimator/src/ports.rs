@@ -12,8 +12,8 @@ use heliwind_shared::service::Pass;
 use heliwind_shared::topics::{self, Topic};
 
 use crate::inbox::Inbox;
-use crate::latency::Latency;
 use crate::stage::Stage;
+use heliwind_shared::latency::Latency;
 
 /// The estimator's subscribers and publishers.
 #[derive(Debug)]

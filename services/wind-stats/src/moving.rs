@@ -88,7 +88,7 @@ impl CompensatedSum {
 /// `blocks` must be a pure function of the stored value: it is called again
 /// when the sample leaves a window, and the subtraction is only exact if it
 /// returns the same bits as on entry.
-pub trait BlockSample<const B: usize>: Copy {
+pub trait BlockSample<const B: usize>: Copy + Default {
     /// The sample's `B` three-vectors.
     fn blocks(&self) -> [[f64; 3]; B];
 }
@@ -231,12 +231,23 @@ impl<S: BlockSample<B>, const B: usize> MovingStats<S, B> {
     /// Windows of the given spans (ns, each at least 1), a ring of `capacity`
     /// samples (at least 1) shared by all, and the gap rule `gap_ns`.
     ///
-    /// This is the only allocation. [`ring_capacity`] gives the capacity that
-    /// holds the longest window at a given maximum sample rate.
+    /// This is the only allocation, and every byte of it is written here: the
+    /// memory is what the capacity says from the first sample on, and filling
+    /// the ring takes no page faults. [`ring_capacity`] gives the capacity
+    /// that holds the longest window at a given maximum sample rate.
     pub fn new(spans_ns: &[u64], capacity: usize, gap_ns: u64) -> Self {
         let capacity = capacity.max(1);
+        let unused = Record {
+            t_ns: 0,
+            weight_ns: 0,
+            sample: S::default(),
+        };
+        let mut records = Vec::with_capacity(capacity);
+        records.resize(capacity, unused);
+        // Slots at or past `head` are not samples: the length says how far the ring is filled.
+        records.clear();
         Self {
-            records: Vec::with_capacity(capacity),
+            records,
             capacity,
             head: 0,
             windows: spans_ns
