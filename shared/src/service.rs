@@ -59,25 +59,27 @@ pub fn main(args: &ServiceArgs, run: impl FnOnce() -> anyhow::Result<()>) -> Exi
 pub struct Service {
     ctx: Context,
     health: HealthReporter,
+    /// A consumer's acknowledgement: opened when its loop starts (see [`Service::open`]).
     ack: Option<Acknowledger>,
+    consumer: bool,
     counters: HealthCounters,
     tick: Duration,
 }
 
 impl Service {
     /// Joins the pipeline of `args.namespace` as `name` (one of [`crate::topics::SERVICES`]):
-    /// opens the context, the health topic and — for the four consumers — the acknowledgement.
+    /// opens the context and the health topic. A consumer's acknowledgement is opened when its
+    /// loop starts, after every port the service opened: its publisher is what sensor-bridge
+    /// waits for before it publishes, so a consumer that is up has all its subscribers (one
+    /// opened later would miss the first samples of its topic).
     pub fn open(name: &str, args: &ServiceArgs) -> Result<Self, IpcError> {
         let ctx = Context::new(name, &args.namespace, args.iox2_config.as_deref())?;
-        let ack = match crate::topics::progress_topic(name) {
-            Some(_) => Some(Acknowledger::open(&ctx)?),
-            None => None,
-        };
         let health = HealthReporter::new(&ctx)?;
         Ok(Service {
             ctx,
             health,
-            ack,
+            ack: None,
+            consumer: crate::topics::progress_topic(name).is_some(),
             counters: HealthCounters::default(),
             tick: HealthReporter::tick_period(),
         })
@@ -118,6 +120,7 @@ impl Service {
         inputs: impl IntoIterator<Item = Option<&'a WakeListener>>,
         mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
+        self.join()?;
         ipc::signals::started();
         let ack = self.ack.as_ref();
         let mut listeners: Vec<&WakeListener> = inputs.into_iter().flatten().collect();
@@ -129,12 +132,33 @@ impl Service {
         Ok(self.finish()?)
     }
 
+    /// As [`Service::run`], but woken by nothing but a timer: a pass every `period` (the
+    /// inputs, opened without listeners, and the upstream watermarks are read at each pass).
+    /// For a service that needs no sub-period latency: its publishers then signal no one, and
+    /// it wakes `1/period` times a second instead of once per sample.
+    pub fn run_every(
+        &mut self,
+        period: Duration,
+        mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        self.join()?;
+        ipc::signals::started();
+        self.tick_at_least_every(period);
+        let ack = self.ack.as_ref();
+        let (health, counters) = (&mut self.health, &mut self.counters);
+        ipc::event_loop(&[], self.tick, |wake| {
+            one_pass(wake, ack, health, counters, &mut pass)
+        })?;
+        Ok(self.finish()?)
+    }
+
     /// As [`Service::run`], but spinning on the inputs instead of waiting for events (a
     /// dedicated core): a pass as often as it returns, a tick every 250 ms.
     pub fn run_polling(
         &mut self,
         mut pass: impl FnMut(&mut Pass<'_>) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
+        self.join()?;
         ipc::signals::started();
         let mut next_tick = ipc::mono_ns();
         while !ipc::signals::stop_requested() {
@@ -158,6 +182,14 @@ impl Service {
             core::hint::spin_loop();
         }
         Ok(self.finish()?)
+    }
+
+    /// Opens a consumer's acknowledgement (once): the service is then up for sensor-bridge.
+    fn join(&mut self) -> Result<(), IpcError> {
+        if self.consumer && self.ack.is_none() {
+            self.ack = Some(Acknowledger::open(&self.ctx)?);
+        }
+        Ok(())
     }
 
     /// The last health sample (so that a log holds the final counters) and `STOPPING=1`.
