@@ -345,6 +345,10 @@ pub fn replay(plan: &ReplayPlan) -> anyhow::Result<ReplayOutcome> {
                 "--log-time".into(),
                 plan.log_time.clone(),
             ]);
+            // As fast as the pipeline absorbs: the bridge waits on the logger's acknowledgements.
+            if plan.pacing == Pacing::Max {
+                args.extend(["--coalesce-ms".into(), "0".into()]);
+            }
         }
         if service == "estimator" {
             args.extend([

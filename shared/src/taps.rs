@@ -48,9 +48,9 @@ macro_rules! observed {
         /// drained: the estimate first.
         pub static OBSERVED: &[&TopicSpec] = &[$(topics::$topic.spec),*];
 
-        /// Subscribes every topic of [`OBSERVED`], each with a listener.
-        fn open_all(ctx: &Context) -> Result<Vec<Box<dyn Tap>>, IpcError> {
-            Ok(vec![$(Box::new(ctx.subscriber(topics::$topic, true)?)),*])
+        /// Subscribes every topic of [`OBSERVED`], each with a listener when `wake`.
+        fn open_all(ctx: &Context, wake: bool) -> Result<Vec<Box<dyn Tap>>, IpcError> {
+            Ok(vec![$(Box::new(ctx.subscriber(topics::$topic, wake)?)),*])
         }
     };
 }
@@ -99,7 +99,18 @@ impl Taps {
     /// A topic that cannot be opened (the error names it).
     pub fn open(ctx: &Context) -> Result<Self, IpcError> {
         Ok(Taps {
-            all: open_all(ctx)?,
+            all: open_all(ctx, true)?,
+        })
+    }
+
+    /// Subscribes every observed topic without listeners: for a watcher that drains on a timer
+    /// (no publisher then signals it per sample).
+    ///
+    /// # Errors
+    /// As [`Taps::open`].
+    pub fn open_polled(ctx: &Context) -> Result<Self, IpcError> {
+        Ok(Taps {
+            all: open_all(ctx, false)?,
         })
     }
 

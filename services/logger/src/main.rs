@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Parser;
 use heliwind_logger::recover::recover_into;
-use heliwind_logger::taps::{Taps, drain_into};
+use heliwind_logger::taps::{Wake, drain_into};
 use heliwind_logger::writer::{LogOptions, LogWriter, read_metadata};
 use heliwind_shared::cli::ServiceArgs;
 use heliwind_shared::ipc::mono_ns;
@@ -31,6 +31,13 @@ struct Args {
     /// object of string entries (`{"heliwind.version": {"version": "\"0.1.0\""}}`).
     #[arg(long, value_name = "FILE")]
     metadata: Option<PathBuf>,
+    /// Drain the queues on a timer of this many ms instead of waking on every sample: the
+    /// logger then wakes once per interval and no publisher signals it (a log needs no
+    /// millisecond latency). Each topic's queue holds seconds of samples (the topic table's
+    /// buffers), so nothing is lost. 0 wakes on every sample, as a `--max` replay needs: its
+    /// bridge waits for the logger's acknowledgements.
+    #[arg(long, default_value_t = 20.0, value_name = "MS")]
+    coalesce_ms: f64,
     /// Instead of logging: rewrite the damaged log FILE completely into `--out`, and exit.
     #[arg(long, value_name = "FILE")]
     recover: Option<PathBuf>,
@@ -50,27 +57,14 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let policy = args.policy.policy()?;
+    let wake = Wake::from_coalesce_ms(args.coalesce_ms)?;
     let metadata = args.metadata.as_deref().map(read_metadata).transpose()?;
     let mut service = Service::open("logger", &args.service)?;
-    let taps = Taps::open(service.ctx())?;
+    let taps = wake.open(service.ctx())?;
     let mut log = LogWriter::open(&args.out, args.overwrite, policy, mono_ns())?
         .with_metadata(metadata.unwrap_or_default())?;
     tracing::info!(file = %log.current_path().display(), "logging");
-
-    let mut received = 0;
-    service.run(taps.listeners().into_iter().map(Some), |pass| {
-        let drained = drain_into(&taps, &mut log)?;
-        received += drained.messages;
-        if let Some(e) = drained.last_estimate {
-            pass.processed(e.t_ns, e.ingest_ns);
-        }
-        log.maybe_flush(mono_ns());
-        let counters = pass.counters();
-        counters.received = received;
-        counters.published = log.counters().written;
-        counters.dropped = taps.dropped() + log.counters().dropped;
-        Ok(())
-    })?;
+    wake.run(&mut service, &taps, &mut log)?;
     // Stopping: take what is still queued, then close the file properly.
     drain_into(&taps, &mut log)?;
     let file = log.current_path().display().to_string();
