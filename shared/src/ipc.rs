@@ -595,6 +595,8 @@ where
     let tick_guard = waitset
         .attach_interval(tick)
         .map_err(|e| IpcError::Wait(format!("{e:?}")))?;
+    // Which listeners woke the loop: only theirs are consumed (a syscall each), not every one.
+    let mut fired = vec![false; listeners.len()];
     while !signals::stop_requested() {
         let mut data = false;
         let mut ticked = false;
@@ -603,15 +605,21 @@ where
                 ticked = true;
             } else {
                 data = true;
+                for (f, guard) in fired.iter_mut().zip(&guards) {
+                    *f |= id.has_event_from(guard);
+                }
             }
             CallbackProgression::Continue
         });
         if let Err(e) = result {
             return Err(IpcError::Wait(format!("{e:?}")).into());
         }
-        // Consume the notifications, or the WaitSet would report them again at once.
-        for listener in listeners {
-            let _ = listener.try_wait(|_| {});
+        // Consume the notifications, or the WaitSet would report them again at once. One that
+        // arrives after the wait stays pending and wakes the next wait, which is what it is for.
+        for (f, listener) in fired.iter_mut().zip(listeners) {
+            if std::mem::take(f) {
+                let _ = listener.try_wait(|_| {});
+            }
         }
         if data && on_wake(Wake::Data)? == Flow::Stop {
             break;
