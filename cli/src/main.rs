@@ -45,6 +45,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Output into a pipe that closes (`heliwind sim … | head -1`) ends the command quietly, as
+    // for any Unix tool, instead of a panic in `println!` (Rust ignores SIGPIPE by default).
+    // SAFETY: setting a signal's disposition to its default, before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

@@ -393,3 +393,33 @@ fn heliwind_sim_says_what_the_vehicle_file_as_flown_must_hold() {
     assert_eq!(ran.code, Some(0), "{}", ran.output());
     assert!(!ran.stdout.contains("as flown"), "{}", ran.stdout);
 }
+
+#[test]
+fn output_into_a_closed_pipe_ends_the_command_by_sigpipe_not_a_panic() {
+    use std::os::unix::process::ExitStatusExt as _;
+    let dir = tempfile::tempdir().unwrap();
+    let stderr = std::fs::File::create(dir.path().join("stderr")).unwrap();
+    let mut child = std::process::Command::new(bin("heliwind"))
+        .args(["sim", "calm", "--seed", "1", "--minutes", "0.05", "--out"])
+        .arg(dir.path().join("calm.mcap"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(stderr)
+        .spawn()
+        .unwrap();
+    // The reader goes away before the command prints its summary line (`… | true`).
+    drop(child.stdout.take());
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "heliwind sim did not end"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let said = std::fs::read_to_string(dir.path().join("stderr")).unwrap();
+    assert!(!said.contains("panicked"), "{said}");
+    assert_eq!(status.signal(), Some(libc::SIGPIPE), "{status:?}: {said}");
+}
