@@ -720,17 +720,14 @@ pub fn stream_capture_where(
     decode: &mut dyn FnMut(&str, u64) -> bool,
     each: impl FnMut(Record) -> ControlFlow<()>,
 ) -> Result<Streamed, CaptureError> {
-    let file = path.display().to_string();
-    let io = |error| CaptureError::Io {
-        file: file.clone(),
-        error,
-    };
-    let mut handle = File::open(path).map_err(io)?;
-    let len = handle.metadata().map_err(io)?.len();
+    let (mut handle, len, file) = open_for_reading(path)?;
+    let io = io_error(&file);
     let mut magic = [0u8; 8];
     let starts = handle.read_exact(&mut magic).is_ok() && magic.starts_with(mcap::MAGIC);
     if !starts {
-        return Err(CaptureError::NotMcap { file });
+        return Err(CaptureError::NotMcap {
+            file: file.to_owned(),
+        });
     }
     handle.rewind().map_err(io)?;
     let visited = visit(
@@ -748,6 +745,24 @@ pub fn stream_capture_where(
             ignored: visited.ignored,
             metadata: visited.metadata,
         }),
+    }
+}
+
+/// Opens `path` for reading: the handle, the file's length, and its name for errors.
+fn open_for_reading(path: &Path) -> Result<(File, u64, String), CaptureError> {
+    let file = path.display().to_string();
+    let opened = File::open(path).and_then(|h| Ok((h.metadata()?.len(), h)));
+    match opened {
+        Ok((len, handle)) => Ok((handle, len, file)),
+        Err(error) => Err(CaptureError::Io { file, error }),
+    }
+}
+
+/// An I/O error on `file` as a [`CaptureError`].
+fn io_error(file: &str) -> impl Fn(std::io::Error) -> CaptureError + '_ {
+    move |error| CaptureError::Io {
+        file: file.to_owned(),
+        error,
     }
 }
 
@@ -770,13 +785,8 @@ pub struct CaptureIndex {
 /// The file cannot be opened or read.
 pub fn read_index(path: &Path) -> Result<Option<CaptureIndex>, CaptureError> {
     use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
-    let file = path.display().to_string();
-    let io = |error| CaptureError::Io {
-        file: file.clone(),
-        error,
-    };
-    let mut handle = File::open(path).map_err(io)?;
-    let len = handle.metadata().map_err(io)?.len();
+    let (mut handle, len, file) = open_for_reading(path)?;
+    let io = &io_error(&file);
     let options = SummaryReaderOptions::default()
         .with_file_size(len)
         .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX));
