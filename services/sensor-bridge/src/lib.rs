@@ -3,10 +3,12 @@
 //! - [`validate`]: every input sample is checked (finite fields, strictly increasing time per
 //!   topic, plausible ranges); a rejected sample is counted by reason and never published;
 //! - [`source`]: a capture (or a simulated flight) becomes one time-ordered stream of samples,
-//!   validated in the order the file holds them, with the INS lever-arm correction applied;
+//!   validated in the order the file holds them, with the INS lever-arm correction applied, and
+//!   merged back into time order with bounded memory ([`source::Merge`]);
 //! - [`mavlink`]: the autopilot's MAVLink messages become the same raw samples;
 //! - [`live`]: the live source — the link, its reader thread, reordering, silence, HEARTBEAT;
-//! - [`replay`]: a capture published at real time × rate or paced by acknowledgement;
+//! - [`replay`]: a capture streamed by a reader thread and published at real time × rate or
+//!   paced by acknowledgement;
 //! - [`options`]: the command line, and the options of the two sources;
 //! - [`outlet`]: validation, publication and counts of a live source, behind a sink trait;
 //! - [`ports`]: the raw topics' publishers and the watermark;
