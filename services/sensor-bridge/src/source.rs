@@ -12,7 +12,7 @@ use heliwind_shared::frames::{dcm_ned_to_body, rotate_back};
 use heliwind_shared::messages::{Imu, Ins};
 use heliwind_shared::topics;
 
-use crate::validate::{Rejection, Validator};
+use crate::validate::Validator;
 
 /// One sample to publish.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,27 +44,6 @@ pub struct Stream {
     pub rejected: BTreeMap<(String, &'static str), u64>,
     /// Time of the last IMU sample (the last filter step), ns.
     pub last_imu_t_ns: Option<u64>,
-}
-
-impl Stream {
-    /// Appends `later`, whose samples all come after this stream's (the next part of a capture).
-    pub fn append(&mut self, later: Stream) {
-        self.samples.extend(later.samples);
-        for (key, n) in later.rejected {
-            *self.rejected.entry(key).or_insert(0) += n;
-        }
-        self.last_imu_t_ns = later.last_imu_t_ns.or(self.last_imu_t_ns);
-    }
-
-    /// Total rejected samples.
-    pub fn rejected_total(&self) -> u64 {
-        self.rejected.values().sum()
-    }
-
-    /// Time of the last sample of any topic, ns (0 for an empty stream).
-    pub fn last_t_ns(&self) -> u64 {
-        self.samples.last().map_or(0, |s| s.message.t_ns())
-    }
 }
 
 /// Lever-arm correction of an INS that reports the velocity of a point `offset_m` (body FRD)
@@ -271,14 +250,6 @@ impl Merge {
             .map(std::collections::VecDeque::len)
             .sum()
     }
-}
-
-/// Counts a rejection (for sources that validate sample by sample).
-pub fn count_rejection(stream: &mut Stream, topic: &str, reason: Rejection) {
-    *stream
-        .rejected
-        .entry((topic.to_owned(), reason.name()))
-        .or_insert(0) += 1;
 }
 
 #[cfg(test)]
