@@ -294,6 +294,8 @@ fn paper(name: &str, mode: FlightMode) -> Scenario {
             gust_gain: [0.9, 0.8, 0.9],
             gust_lag_s: 0.15,
             gust_model: None,
+            velocity_gain: [1.0; 3],
+            airframe_seed: None,
         },
         sensors: SensorParams::DEFAULT,
         faults: Faults::NONE,
@@ -575,6 +577,16 @@ impl Scenario {
         finite_nonneg("truth.gust_lag_s", t.gust_lag_s)?;
         for v in t.gust_gain {
             finite_nonneg("truth.gust_gain", v)?;
+        }
+        if !t
+            .velocity_gain
+            .iter()
+            .all(|g| g.is_finite() && (0.2..=5.0).contains(g))
+        {
+            return Err(bad(
+                "truth.velocity_gain",
+                format!("must be in [0.2, 5] (got {:?})", t.velocity_gain),
+            ));
         }
         if let Some(g) = &t.gust_model {
             if !g

@@ -85,6 +85,14 @@ pub struct Mismatch {
     pub gust_lag_s: f64,
     /// The truth's dynamic gust model (method.md §7), `None`: none.
     pub gust_model: Option<Gust>,
+    /// Gain of the air-velocity derivatives per body axis `[u v w]`: the u, v, w columns of the
+    /// force and moment rows are multiplied by it (after the random factors). A scale error of
+    /// the wind-to-force path, as `heliwind calibrate` estimates it (1: none).
+    pub velocity_gain: [f64; 3],
+    /// The seed of the derivative factors — which helicopter flies; `None`: the flight's seed.
+    /// Two flights with the same airframe seed and other seeds fly the same helicopter through
+    /// different noise, turbulence and faults.
+    pub airframe_seed: Option<u64>,
 }
 
 impl Mismatch {
@@ -96,6 +104,8 @@ impl Mismatch {
         gust_gain: [1.0; 3],
         gust_lag_s: 0.0,
         gust_model: None,
+        velocity_gain: [1.0; 3],
+        airframe_seed: None,
     };
 }
 
@@ -248,7 +258,7 @@ impl TruthModel {
         let k_vw = skew(&v0);
         let k_ww = -(inertia_inv * (skew(&w0) * inertia - skew(&vec3(iw0))));
 
-        let mut rng = rng::stream(seed, Stream::Derivatives);
+        let mut rng = rng::stream(mismatch.airframe_seed.unwrap_or(seed), Stream::Derivatives);
         let spread = mismatch.derivative_spread;
         let mut factors_sq = 0.0;
         let mut factors_n = 0usize;
@@ -281,6 +291,9 @@ impl TruthModel {
                     0.0
                 };
                 a66[i][j] = factor(a[i][j] - k, &mut rng);
+                if j < 3 {
+                    a66[i][j] *= mismatch.velocity_gain[j];
+                }
             }
             for j in 0..4 {
                 a6h[i][j] = factor(a[i][9 + j], &mut rng);

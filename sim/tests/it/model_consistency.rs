@@ -205,6 +205,41 @@ fn the_mismatched_truth_differs_from_the_file_by_up_to_15_percent_per_derivative
 }
 
 #[test]
+fn the_airframe_seed_fixes_the_derivative_errors_and_the_velocity_gain_scales_them() {
+    let v = Vehicle::default_r50().unwrap();
+    let spread = Mismatch {
+        derivative_spread: 0.2,
+        ..Mismatch::NONE
+    };
+    let rms = |m: &Mismatch, seed| TruthModel::new(&v, m, seed).unwrap().derivative_error_rms();
+    assert_ne!(
+        rms(&spread, 1),
+        rms(&spread, 2),
+        "the flight's seed picks the helicopter"
+    );
+    let airframe = Mismatch {
+        airframe_seed: Some(7),
+        ..spread
+    };
+    assert_eq!(rms(&airframe, 1), rms(&airframe, 2));
+    assert_eq!(rms(&airframe, 1), rms(&spread, 7));
+    // A velocity gain: the lateral wind's steady trim needs 1.2× the attitude change.
+    let tilt = |m: &Mismatch| {
+        let truth = TruthModel::new(&v, m, 0).unwrap();
+        let (calm, _) = truth.hover_trim(0.0, &[0.0; 3]).unwrap();
+        let (windy, _) = truth.hover_trim(0.0, &[0.0, 3.0, 0.0]).unwrap();
+        windy[6] - calm[6]
+    };
+    let plain = tilt(&Mismatch::NONE);
+    let gained = tilt(&Mismatch {
+        velocity_gain: [1.0, 1.2, 1.0],
+        ..Mismatch::NONE
+    });
+    assert!(plain.abs() > 1e-3, "{plain}");
+    assert!((gained / plain - 1.2).abs() < 0.02, "{gained} vs {plain}");
+}
+
+#[test]
 fn a_heavier_helicopter_hovers_at_exactly_the_collective_the_physical_mass_form_predicts() {
     let v = Vehicle::default_r50().unwrap();
     let mismatch = Mismatch {
