@@ -969,28 +969,7 @@ pub fn identify_from(
 
 /// `text` (a vehicle file) with its `[gust]` table, if any, replaced by `gust`'s.
 pub fn with_gust_table(text: &str, gust: &Gust) -> String {
-    let mut out = String::with_capacity(text.len() + 512);
-    let mut skipping = false;
-    for line in text.lines() {
-        let header =
-            line.starts_with('[') && line[1..].starts_with(|c: char| c.is_ascii_alphabetic());
-        if header {
-            skipping = line
-                .trim_end()
-                .split('#')
-                .next()
-                .is_some_and(|h| h.trim() == "[gust]");
-        }
-        if !skipping {
-            out.push_str(line);
-            out.push('\n');
-        }
-    }
-    if !out.ends_with("\n\n") {
-        out.push('\n');
-    }
-    out.push_str(&gust.to_toml());
-    out
+    heliwind_shared::vehicle::with_table(text, "gust", &gust.to_toml())
 }
 
 impl Identification {

@@ -338,6 +338,31 @@ impl Vehicle {
         Vehicle::from_toml_str(DEFAULT_VEHICLE_TOML, DEFAULT_VEHICLE_ORIGIN)
     }
 
+    /// The `[linear]` table of a vehicle file holding this vehicle's A, B and delays (every
+    /// number in the shortest form that reads back exactly), after the comment lines `note`.
+    pub fn linear_to_toml(&self, note: &[String]) -> String {
+        fn row(values: &[f64]) -> String {
+            let items: Vec<String> = values.iter().map(|v| format!("{v:?}")).collect();
+            format!("  [{}],\n", items.join(", "))
+        }
+        let mut t = String::from(
+            "[linear]\n\
+             # rows: U_dot V_dot W_dot P_dot Q_dot R_dot Phi_dot Theta_dot Psi_dot b1c_dot b1s_dot k1c_dot k1s_dot\n\
+             # cols: U V W P Q R Phi Theta Psi b1c b1s k1c k1s\n",
+        );
+        for line in note {
+            t.push_str(&format!("# {line}\n"));
+        }
+        t.push_str("a = [\n");
+        self.a.iter().for_each(|r| t.push_str(&row(r)));
+        t.push_str("]\n# cols: ped lat lon col\nb = [\n");
+        self.b.iter().for_each(|r| t.push_str(&row(r)));
+        t.push_str("]\n");
+        let delays: Vec<String> = self.delay_s.iter().map(|v| format!("{v:?}")).collect();
+        t.push_str(&format!("delay_s = [{}]\n", delays.join(", ")));
+        t
+    }
+
     /// The vehicle file at `path`, or the built-in default when `path` is `None`.
     pub fn load_or_default(path: Option<&Path>) -> Result<Vehicle, ConfigError> {
         match path {
@@ -667,6 +692,34 @@ fn trim_of(file: &str, key: &str, raw: &RawTrim) -> Result<Trim, ConfigError> {
         state,
         controls: fixed::<CONTROLS>(file, &format!("{key}.controls"), &raw.controls)?,
     })
+}
+
+/// `text` (a vehicle file) with its table `[name]`, if any, removed and `table` (the whole
+/// table, header included) appended; every other line kept as it was.
+pub fn with_table(text: &str, name: &str, table: &str) -> String {
+    let wanted = format!("[{name}]");
+    let mut out = String::with_capacity(text.len() + table.len() + 1);
+    let mut skipping = false;
+    for line in text.lines() {
+        let header =
+            line.starts_with('[') && line[1..].starts_with(|c: char| c.is_ascii_alphabetic());
+        if header {
+            skipping = line
+                .trim_end()
+                .split('#')
+                .next()
+                .is_some_and(|h| h.trim() == wanted);
+        }
+        if !skipping {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if !out.ends_with("\n\n") {
+        out.push('\n');
+    }
+    out.push_str(table);
+    out
 }
 
 #[cfg(test)]
