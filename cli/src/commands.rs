@@ -62,6 +62,11 @@ pub struct SimArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Which helicopter flies: the seed of the truth's derivative errors (`--seed` when
+    /// absent). Flights with the same airframe seed fly the same helicopter through other
+    /// noise and turbulence: calibrate on one, measure on another.
+    #[arg(long)]
+    pub airframe_seed: Option<u64>,
     /// Vehicle-model file (built-in R-50 when absent).
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
@@ -71,6 +76,10 @@ pub struct SimArgs {
     /// Where to write the capture.
     #[arg(long, required_unless_present = "list")]
     pub out: Option<PathBuf>,
+    /// Also write the vehicle file as flown: the vehicle file with the flight's take-off mass
+    /// and installation (IMU lever arm, control delays), what its operator would know.
+    #[arg(long)]
+    pub vehicle_out: Option<PathBuf>,
 }
 
 /// `heliwind identify`.
@@ -86,6 +95,26 @@ pub struct IdentifyArgs {
     pub out: PathBuf,
     /// Print the identification as one JSON document on stdout (parameters, Cramér–Rao
     /// bounds, costs and the test and model responses) instead of the lines for people.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `heliwind calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// The capture of a flight whose heading turns through 360° in a steady wind of at least
+    /// 5 kt.
+    pub capture: PathBuf,
+    /// The vehicle file of the flight (its linear model and installation).
+    #[arg(long)]
+    pub vehicle: PathBuf,
+    /// Where to write the vehicle file with the calibrated `[linear]` table.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The estimator's configuration file (the built-in one when absent).
+    #[arg(long)]
+    pub estimator_config: Option<PathBuf>,
+    /// Print the calibration as one JSON document on stdout instead of the lines for people.
     #[arg(long)]
     pub json: bool,
 }
@@ -198,6 +227,29 @@ fn vehicle_with_mass_ratio(ratio: f64) -> anyhow::Result<(String, Vehicle)> {
         bail!("the built-in vehicle file has no `{key}` line to set the flight's mass");
     }
     Ok((text, vehicle))
+}
+
+/// Writes `text` (a vehicle file) with the mass, IMU offset and control delays of `flown`.
+fn write_vehicle_as_flown(text: &str, flown: &Vehicle, path: &Path) -> anyhow::Result<()> {
+    use heliwind_shared::vehicle::with_table;
+    let mass = format!(
+        "[mass]\nbase_kg = {:?}\ncurrent_kg = {:?}   # the flight's take-off mass\n",
+        flown.mass.base_kg, flown.mass.current_kg
+    );
+    let imu = format!(
+        "[imu]\noffset_m = {:?}   # the flight's IMU position\n",
+        flown.imu_offset_m
+    );
+    let note = ["delay_s: the flight's control delays".to_owned()];
+    let out = with_table(text, "mass", &mass);
+    let out = with_table(&out, "imu", &imu);
+    let out = with_table(&out, "linear", &flown.linear_to_toml(&note));
+    let written = Vehicle::from_toml_str(&out, &path.display().to_string())
+        .context("the vehicle file as flown does not load")?;
+    if &written != flown {
+        bail!("the vehicle file as flown does not read back as the flight's vehicle");
+    }
+    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
 }
 
 pub fn demo(a: DemoArgs) -> anyhow::Result<()> {
@@ -318,16 +370,32 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             "heliwind sim needs SCENARIO and --out (or --list)".into()
         ));
     };
-    let scenario = heliwind_sim::Scenario::by_name(&name).ok_or_else(|| {
+    let mut scenario = heliwind_sim::Scenario::by_name(&name).ok_or_else(|| {
         let names: Vec<_> = heliwind_sim::scenarios().iter().map(|s| s.name).collect();
         BadInput(format!(
             "unknown scenario `{name}` (known: {})",
             names.join(", ")
         ))
     })?;
+    scenario.truth.airframe_seed = a.airframe_seed;
     refuse_output_over_inputs(&out, &given(&[("vehicle file", a.vehicle.as_ref())]))?;
     check_output_file(&out)?;
+    let vehicle_text = match &a.vehicle {
+        Some(path) => std::fs::read_to_string(path)
+            .map_err(|e| BadInput(format!("{}: {e}", path.display())))?,
+        None => DEFAULT_VEHICLE_TOML.to_owned(),
+    };
     let vehicle = Vehicle::load_or_default(a.vehicle.as_deref())?;
+    if let Some(path) = &a.vehicle_out {
+        refuse_output_over_inputs(path, &given(&[("vehicle file", a.vehicle.as_ref())]))?;
+        check_output_file(path)?;
+        if path == &out {
+            bail!(BadInput(format!(
+                "--vehicle-out {} is also the capture's --out",
+                path.display()
+            )));
+        }
+    }
     let duration_s = match a.minutes {
         Some(m) if m.is_finite() && m > 0.0 => m * 60.0,
         Some(m) => bail!(BadInput(format!("--minutes must be positive, got {m}"))),
@@ -336,11 +404,17 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let summary = heliwind_sim::write_capture(&scenario, &vehicle, a.seed, duration_s, &out)
         .with_context(|| format!("simulating `{name}` into {}", out.display()))?;
+    if let Some(path) = &a.vehicle_out {
+        write_vehicle_as_flown(&vehicle_text, &scenario.vehicle_as_flown(&vehicle), path)?;
+        println!("{}: the vehicle file as flown", path.display());
+    }
     let total: u64 = summary.messages.values().sum();
     println!(
-        "{}: {name}, seed {}, {:.0} s, {total} messages in {:.1} s; hover held within {:.2} m, heading within {:.2}°, sustained wind {:.2} kt",
+        "{}: {name}, seed {}{}, {:.0} s, {total} messages in {:.1} s; hover held within {:.2} m, heading within {:.2}°, sustained wind {:.2} kt",
         out.display(),
         a.seed,
+        a.airframe_seed
+            .map_or_else(String::new, |s| format!(" (airframe {s})")),
         duration_s,
         started.elapsed().as_secs_f64(),
         summary.position_error_max_m,
@@ -439,6 +513,77 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         vehicle: a.vehicle,
         log_time: a.log_time,
     })
+}
+pub fn calibrate(a: CalibrateArgs) -> anyhow::Result<()> {
+    use heliwind_cli::calibrate::{self, CalibrateError};
+    use heliwind_estimator::config::EstimatorConfig;
+    use heliwind_notch_filter::NotchConfig;
+    refuse_output_over_inputs(
+        &a.out,
+        &given(&[
+            ("capture", Some(&a.capture)),
+            ("vehicle file", Some(&a.vehicle)),
+            ("estimator configuration", a.estimator_config.as_ref()),
+        ]),
+    )?;
+    check_output_file(&a.out)?;
+    let text = std::fs::read_to_string(&a.vehicle)
+        .map_err(|e| BadInput(format!("{}: {e}", a.vehicle.display())))?;
+    let vehicle = Vehicle::from_toml_str(&text, &a.vehicle.display().to_string())?;
+    let estimator = match &a.estimator_config {
+        Some(path) => EstimatorConfig::load(path)?,
+        None => EstimatorConfig::builtin()?,
+    };
+    let file = a.capture.display().to_string();
+    let capture =
+        heliwind_shared::capture::read_capture(&a.capture).map_err(|e| BadInput(e.to_string()))?;
+    let stream = heliwind_sensor_bridge::source::from_capture(&capture, &file, [0.0; 3])
+        .map_err(|e| BadInput(e.to_string()))?;
+    drop(capture);
+    let samples: Vec<_> = stream.samples.iter().map(|s| s.message).collect();
+    let cal = calibrate::calibrate(
+        &samples,
+        &vehicle,
+        &NotchConfig::shipped_default()?,
+        &estimator,
+        &file,
+    )
+    .map_err(|e| match e {
+        CalibrateError::Data { .. } => anyhow::Error::from(BadInput(e.to_string())),
+        other => other.into(),
+    })?;
+    let name = a
+        .capture
+        .file_name()
+        .map_or_else(|| file.clone(), |n| n.to_string_lossy().into_owned());
+    let calibrated = calibrate::scaled(&vehicle, cal.gains);
+    let out_text = heliwind_shared::vehicle::with_table(
+        &text,
+        "linear",
+        &calibrated.linear_to_toml(&cal.note(&name)),
+    );
+    // What is written must read back as the calibrated model.
+    let written = Vehicle::from_toml_str(&out_text, &a.out.display().to_string())
+        .context("the vehicle file with the calibrated [linear] table does not load")?;
+    if written != calibrated {
+        bail!("the [linear] table written does not read back as calibrated");
+    }
+    std::fs::write(&a.out, &out_text).with_context(|| format!("writing {}", a.out.display()))?;
+    if let Some(warning) = cal.warning() {
+        eprintln!("warning: {warning}");
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&cal)?);
+        return Ok(());
+    }
+    for line in cal.lines() {
+        println!("{line}");
+    }
+    println!(
+        "{}: the vehicle file with the calibrated [linear] table",
+        a.out.display()
+    );
+    Ok(())
 }
 pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
     use heliwind_report::identify::{self, IdentifyError};

@@ -35,6 +35,9 @@ enum Command {
     /// The paper's dynamic gust model identified from a flight with a wind reference; writes
     /// the vehicle file with a `[gust]` table.
     Identify(commands::IdentifyArgs),
+    /// The scale of the vehicle file's air-velocity derivatives calibrated on a heading sweep
+    /// in a steady wind; writes the vehicle file with the calibrated `[linear]` table.
+    Calibrate(commands::CalibrateArgs),
     /// Vibration survey of a capture: IMU spectra, peaks and a ready-to-use notch config.
     Vibe(commands::VibeArgs),
     /// Record a live view (`heliwind run --live`) from the watching side into a log that
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Run(a) => commands::run(a),
         Command::Vibe(a) => commands::vibe(a),
         Command::Identify(a) => commands::identify(a),
+        Command::Calibrate(a) => commands::calibrate(a),
         Command::Record(a) => record::record(a),
         Command::Clean(a) => commands::clean(a),
     })

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use heliwind_shared::vehicle::Vehicle;
 use heliwind_tests::{bin, project_root, run_bounded};
 
 fn data(name: &str) -> PathBuf {
@@ -106,6 +107,18 @@ fn an_output_that_is_an_input_of_the_same_command_is_refused_and_the_input_survi
         (&vehicle, "is the vehicle file"),
         (&capture, "is the capture"),
     ] {
+        refused(
+            "heliwind",
+            &[
+                p("calibrate"),
+                &capture,
+                p("--vehicle"),
+                &vehicle,
+                p("--out"),
+                out,
+            ],
+            &[role],
+        );
         refused(
             "heliwind",
             &[
@@ -392,6 +405,114 @@ fn heliwind_sim_says_what_the_vehicle_file_as_flown_must_hold() {
     );
     assert_eq!(ran.code, Some(0), "{}", ran.output());
     assert!(!ran.stdout.contains("as flown"), "{}", ran.stdout);
+}
+
+#[test]
+fn heliwind_sim_writes_the_vehicle_file_as_flown_and_the_same_airframe_flies_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = |seed: &str, out: &Path, flown: &Path| {
+        let ran = run_bounded(
+            &bin("heliwind"),
+            &[
+                p("sim"),
+                p("harsh"),
+                p("--minutes"),
+                p("0.05"),
+                p("--seed"),
+                p(seed),
+                p("--airframe-seed"),
+                p("7"),
+                p("--out"),
+                out,
+                p("--vehicle-out"),
+                flown,
+            ],
+            Duration::from_secs(60),
+        );
+        assert_eq!(ran.code, Some(0), "{}", ran.output());
+    };
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let (fa, fb) = (dir.path().join("a.toml"), dir.path().join("b.toml"));
+    sim("1", &a, &fa);
+    sim("2", &b, &fb);
+    let flown = Vehicle::load(&fa).unwrap();
+    assert_eq!(flown.mass.current_kg, 60.0);
+    assert_eq!(flown.imu_offset_m, [-0.1, 0.05, 0.25]);
+    assert_eq!(flown.delay_s, [0.02; 4]);
+    let base = Vehicle::default_r50().unwrap();
+    assert_eq!(
+        (flown.a, flown.b),
+        (base.a, base.b),
+        "the model is the file's"
+    );
+    assert_eq!(std::fs::read(&fa).unwrap(), std::fs::read(&fb).unwrap());
+    // The same helicopter through other noise: the airframe in the capture's parameters,
+    // other samples (sim's tests hold that the airframe seed fixes the derivative errors).
+    let read = |path: &Path| heliwind_shared::capture::read_capture(path).unwrap();
+    let (ca, cb) = (read(&a), read(&b));
+    let parameters = ca
+        .metadata
+        .iter()
+        .find(|(name, _)| name == "heliwind.sim")
+        .and_then(|(_, m)| m.get("parameters"))
+        .unwrap();
+    assert!(parameters.contains(r#""airframe_seed":7"#), "{parameters}");
+    let imu = |c: &heliwind_shared::capture::Capture| {
+        c.on("/sensors/imu")
+            .take(5)
+            .map(|r| format!("{:?}", r.message))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(imu(&ca).len(), 5);
+    assert_ne!(imu(&ca), imu(&cb));
+    // The capture's own output name is refused as the vehicle file's.
+    refused(
+        "heliwind",
+        &[
+            p("sim"),
+            p("harsh"),
+            p("--minutes"),
+            p("0.05"),
+            p("--out"),
+            &a,
+            p("--vehicle-out"),
+            &a,
+        ],
+        &["--vehicle-out", "a.mcap"],
+    );
+}
+
+#[test]
+fn heliwind_calibrate_refuses_a_flight_whose_heading_does_not_turn() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = dir.path().join("hover.mcap");
+    let ran = run_bounded(
+        &bin("heliwind"),
+        &[
+            p("sim"),
+            p("paper-closed"),
+            p("--minutes"),
+            p("2.5"),
+            p("--out"),
+            &capture,
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    let out = dir.path().join("calibrated.toml");
+    refused(
+        "heliwind",
+        &[
+            p("calibrate"),
+            &capture,
+            p("--vehicle"),
+            &data("r50-60kg.toml"),
+            p("--out"),
+            &out,
+        ],
+        &["hover.mcap", "heading covers", "turn through at least 270°"],
+    );
+    assert!(!out.exists(), "nothing written");
 }
 
 #[test]
