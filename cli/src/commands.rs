@@ -527,9 +527,7 @@ pub fn calibrate(a: CalibrateArgs) -> anyhow::Result<()> {
         ]),
     )?;
     check_output_file(&a.out)?;
-    let text = std::fs::read_to_string(&a.vehicle)
-        .map_err(|e| BadInput(format!("{}: {e}", a.vehicle.display())))?;
-    let vehicle = Vehicle::from_toml_str(&text, &a.vehicle.display().to_string())?;
+    let (text, vehicle) = read_vehicle_file(&a.vehicle)?;
     let estimator = match &a.estimator_config {
         Some(path) => EstimatorConfig::load(path)?,
         None => EstimatorConfig::builtin()?,
@@ -562,29 +560,22 @@ pub fn calibrate(a: CalibrateArgs) -> anyhow::Result<()> {
         "linear",
         &calibrated.linear_to_toml(&cal.note(&name)),
     );
-    // What is written must read back as the calibrated model.
-    let written = Vehicle::from_toml_str(&out_text, &a.out.display().to_string())
-        .context("the vehicle file with the calibrated [linear] table does not load")?;
-    if written != calibrated {
-        bail!("the [linear] table written does not read back as calibrated");
-    }
-    std::fs::write(&a.out, &out_text).with_context(|| format!("writing {}", a.out.display()))?;
+    write_vehicle_result(&a.out, &out_text, "[linear]", "calibrated", |written| {
+        written == &calibrated
+    })?;
     if let Some(warning) = cal.warning() {
         eprintln!("warning: {warning}");
     }
-    if a.json {
-        println!("{}", serde_json::to_string(&cal)?);
-        return Ok(());
+    print_result(&cal, cal.lines(), a.json)?;
+    if !a.json {
+        println!(
+            "{}: the vehicle file with the calibrated [linear] table",
+            a.out.display()
+        );
     }
-    for line in cal.lines() {
-        println!("{line}");
-    }
-    println!(
-        "{}: the vehicle file with the calibrated [linear] table",
-        a.out.display()
-    );
     Ok(())
 }
+
 pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
     use heliwind_report::identify::{self, IdentifyError};
     refuse_output_over_inputs(
@@ -595,34 +586,66 @@ pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
         ]),
     )?;
     check_output_file(&a.out)?;
-    let text = std::fs::read_to_string(&a.vehicle)
-        .map_err(|e| BadInput(format!("{}: {e}", a.vehicle.display())))?;
-    let vehicle = Vehicle::from_toml_str(&text, &a.vehicle.display().to_string())?;
+    let (text, vehicle) = read_vehicle_file(&a.vehicle)?;
     let id = identify::identify(&a.capture, &vehicle).map_err(|e| match e {
         IdentifyError::Fit(_) => anyhow::Error::from(e),
         other => BadInput(other.to_string()).into(),
     })?;
     let out_text = identify::with_gust_table(&text, &id.gust);
-    // What is written must read back as the identified model.
-    let written = Vehicle::from_toml_str(&out_text, &a.out.display().to_string())
-        .context("the vehicle file with the identified [gust] table does not load")?;
-    if written.gust != Some(id.gust) {
-        bail!("the [gust] table written does not read back as identified");
+    write_vehicle_result(&a.out, &out_text, "[gust]", "identified", |written| {
+        written.gust == Some(id.gust)
+    })?;
+    print_result(&id, id.lines(), a.json)?;
+    if !a.json {
+        println!(
+            "{}: the vehicle file with the identified [gust] table",
+            a.out.display()
+        );
     }
-    std::fs::write(&a.out, &out_text).with_context(|| format!("writing {}", a.out.display()))?;
-    if a.json {
-        println!("{}", serde_json::to_string(&id)?);
-        return Ok(());
-    }
-    for line in id.lines() {
-        println!("{line}");
-    }
-    println!(
-        "{}: the vehicle file with the identified [gust] table",
-        a.out.display()
-    );
     Ok(())
 }
+
+/// The text of the vehicle file at `path` and the vehicle it describes.
+fn read_vehicle_file(path: &Path) -> anyhow::Result<(String, Vehicle)> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let vehicle = Vehicle::from_toml_str(&text, &path.display().to_string())?;
+    Ok((text, vehicle))
+}
+
+/// Writes `text`, a vehicle file whose `table` holds what was `made` (identified,
+/// calibrated), once it loads and `reads_back` accepts what it loads as.
+fn write_vehicle_result(
+    out: &Path,
+    text: &str,
+    table: &str,
+    made: &str,
+    reads_back: impl FnOnce(&Vehicle) -> bool,
+) -> anyhow::Result<()> {
+    let written = Vehicle::from_toml_str(text, &out.display().to_string())
+        .with_context(|| format!("the vehicle file with the {made} {table} table does not load"))?;
+    if !reads_back(&written) {
+        bail!("the {table} table written does not read back as {made}");
+    }
+    std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))
+}
+
+/// `result` as one JSON document (`json`) or as its `lines` for people, on stdout.
+fn print_result(
+    result: &impl serde::Serialize,
+    lines: Vec<String>,
+    json: bool,
+) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(result)?);
+    } else {
+        for line in lines {
+            println!("{line}");
+        }
+    }
+    Ok(())
+}
+
 pub fn vibe(a: VibeArgs) -> anyhow::Result<()> {
     let format = heliwind_report::PlotFormat::parse(&a.format).map_err(BadInput)?;
     let inputs = given(&[("capture", Some(&a.capture))]);

@@ -38,6 +38,16 @@ fn p(s: &str) -> &Path {
 }
 
 /// A copy of the committed capture in `dir`.
+/// `heliwind sim ARGS…`, which must succeed within a minute; its stdout.
+fn simulated(args: &[&Path]) -> String {
+    let args: Vec<&Path> = std::iter::once(p("sim"))
+        .chain(args.iter().copied())
+        .collect();
+    let ran = run_bounded(&bin("heliwind"), &args, Duration::from_secs(60));
+    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    ran.stdout
+}
+
 fn capture_copy(dir: &Path, name: &str) -> PathBuf {
     let path = dir.join(name);
     std::fs::copy(data("paper-closed-30s.mcap"), &path).unwrap();
@@ -364,72 +374,48 @@ fn a_bad_pipeline_configuration_is_refused_naming_the_users_file() {
 fn heliwind_sim_says_what_the_vehicle_file_as_flown_must_hold() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("harsh.mcap");
-    let ran = run_bounded(
-        &bin("heliwind"),
-        &[
-            p("sim"),
-            p("harsh"),
-            p("--minutes"),
-            p("0.1"),
-            p("--out"),
-            &out,
-        ],
-        Duration::from_secs(60),
-    );
-    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    let stdout = simulated(&[p("harsh"), p("--minutes"), p("0.1"), p("--out"), &out]);
     for needle in [
         "vehicle file as flown",
         "[mass] current_kg = 60.0 (the file: 50.0)",
         "[imu] offset_m = [-0.1, 0.05, 0.25]",
         "[linear] delay_s = [0.02, 0.02, 0.02, 0.02]",
     ] {
-        assert!(ran.stdout.contains(needle), "`{needle}` in {}", ran.stdout);
+        assert!(stdout.contains(needle), "`{needle}` in {stdout}");
     }
     // The flight of the vehicle file itself needs nothing more.
     let vehicle = dir.path().join("as-flown.toml");
     let text = std::fs::read_to_string(data("r50-60kg.toml")).unwrap();
     std::fs::write(&vehicle, text).unwrap();
-    let ran = run_bounded(
-        &bin("heliwind"),
-        &[
-            p("sim"),
-            p("model-consistent"),
-            p("--minutes"),
-            p("0.1"),
-            p("--vehicle"),
-            &vehicle,
-            p("--out"),
-            &out,
-        ],
-        Duration::from_secs(60),
-    );
-    assert_eq!(ran.code, Some(0), "{}", ran.output());
-    assert!(!ran.stdout.contains("as flown"), "{}", ran.stdout);
+    let stdout = simulated(&[
+        p("model-consistent"),
+        p("--minutes"),
+        p("0.1"),
+        p("--vehicle"),
+        &vehicle,
+        p("--out"),
+        &out,
+    ]);
+    assert!(!stdout.contains("as flown"), "{stdout}");
 }
 
 #[test]
 fn heliwind_sim_writes_the_vehicle_file_as_flown_and_the_same_airframe_flies_again() {
     let dir = tempfile::tempdir().unwrap();
     let sim = |seed: &str, out: &Path, flown: &Path| {
-        let ran = run_bounded(
-            &bin("heliwind"),
-            &[
-                p("sim"),
-                p("harsh"),
-                p("--minutes"),
-                p("0.05"),
-                p("--seed"),
-                p(seed),
-                p("--airframe-seed"),
-                p("7"),
-                p("--out"),
-                out,
-                p("--vehicle-out"),
-                flown,
-            ],
-            Duration::from_secs(60),
-        );
-        assert_eq!(ran.code, Some(0), "{}", ran.output());
+        simulated(&[
+            p("harsh"),
+            p("--minutes"),
+            p("0.05"),
+            p("--seed"),
+            p(seed),
+            p("--airframe-seed"),
+            p("7"),
+            p("--out"),
+            out,
+            p("--vehicle-out"),
+            flown,
+        ])
     };
     let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
     let (fa, fb) = (dir.path().join("a.toml"), dir.path().join("b.toml"));
@@ -486,19 +472,13 @@ fn heliwind_sim_writes_the_vehicle_file_as_flown_and_the_same_airframe_flies_aga
 fn heliwind_calibrate_refuses_a_flight_whose_heading_does_not_turn() {
     let dir = tempfile::tempdir().unwrap();
     let capture = dir.path().join("hover.mcap");
-    let ran = run_bounded(
-        &bin("heliwind"),
-        &[
-            p("sim"),
-            p("paper-closed"),
-            p("--minutes"),
-            p("2.5"),
-            p("--out"),
-            &capture,
-        ],
-        Duration::from_secs(60),
-    );
-    assert_eq!(ran.code, Some(0), "{}", ran.output());
+    simulated(&[
+        p("paper-closed"),
+        p("--minutes"),
+        p("2.5"),
+        p("--out"),
+        &capture,
+    ]);
     let out = dir.path().join("calibrated.toml");
     refused(
         "heliwind",
