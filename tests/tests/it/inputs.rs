@@ -117,30 +117,20 @@ fn an_output_that_is_an_input_of_the_same_command_is_refused_and_the_input_survi
         (&vehicle, "is the vehicle file"),
         (&capture, "is the capture"),
     ] {
-        refused(
-            "heliwind",
-            &[
-                p("calibrate"),
-                &capture,
-                p("--vehicle"),
-                &vehicle,
-                p("--out"),
-                out,
-            ],
-            &[role],
-        );
-        refused(
-            "heliwind",
-            &[
-                p("identify"),
-                &capture,
-                p("--vehicle"),
-                &vehicle,
-                p("--out"),
-                out,
-            ],
-            &[role],
-        );
+        for command in ["calibrate", "identify"] {
+            refused(
+                "heliwind",
+                &[
+                    p(command),
+                    &capture,
+                    p("--vehicle"),
+                    &vehicle,
+                    p("--out"),
+                    out,
+                ],
+                &[role],
+            );
+        }
     }
     // A folder output that would write one of its files over the input.
     let named_like_output = capture_copy(dir.path(), "vibe.json");
