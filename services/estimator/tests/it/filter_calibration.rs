@@ -81,8 +81,8 @@ fn a_heading_turn_calibrates_the_horizontal_accelerometer_biases() {
 }
 
 #[test]
-fn a_steady_hover_leaves_the_biases_and_the_wind_in_place() {
-    let flight = fly(&spec(120.0, Heading::Constant(0.3), 8));
+fn a_ten_minute_steady_hover_leaves_the_biases_and_the_wind_in_place() {
+    let flight = fly(&spec(600.0, Heading::Constant(0.3), 8));
     let mut stage = stage();
     let out = run(&mut stage, &flight.messages);
     let std = stage.filter().std();
@@ -105,7 +105,13 @@ fn a_steady_hover_leaves_the_biases_and_the_wind_in_place() {
             .map(|s| [s.x[ACCEL_BIAS], s.x[ACCEL_BIAS + 1], s.x[ACCEL_BIAS + 2]])
             .unwrap()
     };
-    let (early, late) = (at(30.0), at(119.0));
+    let (early, late) = (at(30.0), at(599.0));
+    eprintln!(
+        "bias moved {:.4} {:.4} {:.4} between 30 s and 599 s",
+        late[0] - early[0],
+        late[1] - early[1],
+        late[2] - early[2]
+    );
     for k in 0..3 {
         assert!(
             (late[k] - early[k]).abs() < std[ACCEL_BIAS + k],
@@ -120,5 +126,6 @@ fn a_steady_hover_leaves_the_biases_and_the_wind_in_place() {
         .filter(|e| e.t_ns as f64 * 1e-9 >= 30.0)
         .map(|e| horizontal_error(e, [-4.0, 3.0, 0.0]))
         .fold(0.0, f64::max);
+    eprintln!("largest horizontal wind error after 30 s: {worst:.3} m/s");
     assert!(worst < 0.3 * 1852.0 / 3600.0, "wind error {worst} m/s");
 }
