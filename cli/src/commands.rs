@@ -133,6 +133,11 @@ pub struct ReportArgs {
     /// The plots' format: `png` (raster, the default) or `svg` (vector; same names, `.svg`).
     #[arg(long, value_parser = ["png", "svg"], default_value = "png")]
     pub format: String,
+    /// Another log of the same flight (another vehicle file, tuning or gust model) to put
+    /// beside this one: accuracy, bandwidths and NIS/dof side by side, on stdout, in
+    /// report.md and in comparison.json.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
     /// Print the summary as one JSON document on stdout (the content of summary.json) instead of the lines for people (logs
     /// and errors stay on stderr).
     #[arg(long)]
@@ -474,17 +479,24 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
         Some(r) => r.parse().map_err(BadInput)?,
     };
     let format = heliwind_report::PlotFormat::parse(&a.format).map_err(BadInput)?;
-    let inputs = given(&[("log", Some(&a.log))]);
+    let inputs = given(&[("log", Some(&a.log)), ("compared log", a.compare.as_ref())]);
     refuse_output_over_inputs(&a.out, &inputs)?;
     refuse_folder_over_inputs(&a.out, &heliwind_report::files::report(format), &inputs)?;
     prepare_output_folder(&a.out)?;
     let summary =
         heliwind_report::run_report(&a.log, &a.out, reference, format).map_err(report_error)?;
+    let comparison = match &a.compare {
+        Some(other) => Some(heliwind_report::compare_with(&summary, other).map_err(report_error)?),
+        None => None,
+    };
     if a.json {
         println!("{}", serde_json::to_string(&summary.summary)?);
         return Ok(());
     }
     for line in summary.headline() {
+        println!("{line}");
+    }
+    for line in comparison.iter().flat_map(|c| c.lines()) {
         println!("{line}");
     }
     println!(

@@ -6,6 +6,8 @@ pub const SUMMARY_JSON: &str = "summary.json";
 pub const REPORT_MD: &str = "report.md";
 /// The spectra behind the frequency plots.
 pub const SPECTRA_JSON: &str = "spectra.json";
+/// Two logs side by side (`heliwind report LOG --compare OTHER`).
+pub const COMPARISON_JSON: &str = "comparison.json";
 /// Wind components against time (Figs. 3–4).
 pub const WIND_TIME_PNG: &str = "wind_time.png";
 /// Spectra, ratio and coherence in NED axes (Figs. 5, 13).
@@ -77,7 +79,7 @@ const REPORT_PLOTS: [&str; 7] = [
 /// Every file the report may write into its folder with plots in `format` (the command refuses
 /// a folder where one of them is its input).
 pub fn report(format: PlotFormat) -> Vec<String> {
-    [SUMMARY_JSON, REPORT_MD, SPECTRA_JSON]
+    [SUMMARY_JSON, REPORT_MD, SPECTRA_JSON, COMPARISON_JSON]
         .map(str::to_owned)
         .into_iter()
         .chain(REPORT_PLOTS.map(|p| format.name(p)))

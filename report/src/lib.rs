@@ -40,6 +40,7 @@
 
 pub mod accuracy;
 pub mod analysis;
+pub mod compare;
 pub mod error;
 pub mod files;
 pub use heliwind_shared::frames;
@@ -103,6 +104,42 @@ pub(crate) fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<
     })?;
     text.push('\n');
     write_file(path, text.as_bytes())
+}
+
+/// Reads the log `other`, analyses it against the kind of reference `report` was judged
+/// against (an error when `other` lacks it; none when `report` had none) and puts it beside
+/// `report`: the comparison goes into `report.md` as a section and into `comparison.json`,
+/// beside `report`'s files.
+///
+/// # Errors
+/// As [`run_report`] for `other`.
+pub fn compare_with(
+    report: &ReportSummary,
+    other: &Path,
+) -> Result<compare::Comparison, ReportError> {
+    let reference = match report.summary.reference.as_ref().map(|r| r.kind) {
+        Some(summary::ReferenceKind::Truth) => ReferenceChoice::Truth,
+        Some(summary::ReferenceKind::Anemometer) => ReferenceChoice::Anemometer,
+        None => ReferenceChoice::Auto,
+    };
+    let (inputs, _) = analysis::LogInputs::read(other)?;
+    let analysis =
+        analysis::analyse_inputs(inputs, reference).map_err(|source| ReportError::Analysis {
+            file: other.display().to_string(),
+            source,
+        })?;
+    let name = report.summary.file.clone().unwrap_or_default();
+    let comparison = compare::Comparison::of(
+        [&name, &other.display().to_string()],
+        &report.summary,
+        &analysis.summary,
+    );
+    write_json(&report.out_dir.join(files::COMPARISON_JSON), &comparison)?;
+    let md_path = report.out_dir.join(files::REPORT_MD);
+    let mut md = markdown::render(&report.summary);
+    md.push_str(&comparison.markdown());
+    write_file(&md_path, md.as_bytes())?;
+    Ok(comparison)
 }
 
 /// Reads `log`, analyses it against `reference` and writes `summary.json`, `report.md`,

@@ -22,8 +22,16 @@ fn png_size(path: &Path) -> (u32, u32) {
 }
 
 fn write_log(path: &Path, seconds: f64, with_truth: bool) {
+    write_rotated_log(path, seconds, with_truth, 4.0);
+}
+
+/// A log whose estimate is the truth turned by `rotate_deg`.
+fn write_rotated_log(path: &Path, seconds: f64, with_truth: bool, rotate_deg: f64) {
     let truth = turbulent_wind(seconds, 51, wind_from(10.0, 135.0), [0.8, 0.8, 0.4], 1.0);
-    let est: Vec<[f64; 3]> = truth.iter().map(|w| rotate_horizontal(*w, 4.0)).collect();
+    let est: Vec<[f64; 3]> = truth
+        .iter()
+        .map(|w| rotate_horizontal(*w, rotate_deg))
+        .collect();
     let c = capture(&est, with_truth.then_some(truth.as_slice()), 0.3);
     let mut w = CaptureWriter::create(path).unwrap();
     for r in &c.records {
@@ -73,6 +81,63 @@ fn run_report_on_a_written_log_produces_the_summary_the_report_and_the_plots() {
     assert!((2..=4).contains(&h.len()), "{h:?}");
     assert!(h.iter().any(|l| l.contains("direction RMS 4.")), "{h:?}");
     assert_eq!(r.files.len(), 10);
+}
+
+#[test]
+fn a_compared_log_is_put_beside_the_report_against_the_same_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, bare) = (
+        dir.path().join("a.mcap"),
+        dir.path().join("b.mcap"),
+        dir.path().join("bare.mcap"),
+    );
+    write_rotated_log(&a, 150.0, true, 4.0);
+    write_rotated_log(&b, 150.0, true, 8.0);
+    write_rotated_log(&bare, 150.0, false, 8.0);
+    let out = dir.path().join("report");
+    let r = run_report(&a, &out, ReferenceChoice::Auto, PlotFormat::Png).unwrap();
+    let c = heliwind_report::compare_with(&r, &b).unwrap();
+    let row = |what: &str| {
+        c.rows
+            .iter()
+            .find(|r| r.what.contains(what))
+            .unwrap_or_else(|| panic!("{what} in {c:?}"))
+            .values
+    };
+    let [da, db] = row("direction RMS").map(Option::unwrap);
+    assert!(
+        (da - 4.0).abs() < 0.3 && (db - 8.0).abs() < 0.3,
+        "{da} {db}"
+    );
+    let [ba, bb] = row("bandwidth, body x");
+    assert_eq!(ba, r.summary.bandwidth_radps("body", "x"));
+    assert!(bb.is_some(), "{c:?}");
+    assert_eq!(
+        c.references,
+        [
+            Some("/truth/wind".to_owned()),
+            Some("/truth/wind".to_owned())
+        ]
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Side by side") && md.contains("b.mcap"),
+        "{md}"
+    );
+    assert!(
+        md.contains("]({})".replace("{}", "dial.png").as_str()),
+        "the report is kept"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("comparison.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["rows"].as_array().unwrap().len(), c.rows.len());
+    assert_eq!(c.lines().len(), c.rows.len() + 1);
+    // The same reference or none: a log without the truth the first was judged against.
+    let e = heliwind_report::compare_with(&r, &bare)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bare.mcap") && e.contains("/truth/wind"), "{e}");
 }
 
 #[test]
