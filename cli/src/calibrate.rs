@@ -437,6 +437,17 @@ pub fn calibrate(
         return Err(e);
     }
     let status = status.map_err(|e| CalibrateError::Fit(e.to_string()))?;
+    if let Some((name, g)) = ["g_u", "g_v"]
+        .into_iter()
+        .zip(x)
+        .find(|(_, g)| GAIN_BOUNDS.iter().any(|b| (g - b).abs() < 1e-3))
+    {
+        return Err(data(format!(
+            "{name} ran into its bound ({g:.3}; bounds {GAIN_BOUNDS:?}): the file's derivatives \
+             are off by more than a scale, which the calibration does not fix; identify the \
+             model again"
+        )));
+    }
     let dof = (2 * fit.windows.count - GAINS) as f64;
     let sigma = (status.best_norm / dof).sqrt();
     let gains_std = [status.xerror[0] * sigma, status.xerror[1] * sigma];
@@ -735,6 +746,15 @@ mod tests {
         assert!(!cal.reference);
         assert!((cal.gains[0] - 1.15).abs() < 0.05 * 1.15, "{cal:?}");
         assert!((cal.gains[1] - 1.2).abs() < 0.05 * 1.2, "{cal:?}");
+    }
+
+    #[test]
+    fn a_gain_that_runs_into_its_bound_is_refused_not_written() {
+        // The truth's lateral derivatives three times the file's: beyond a scale the
+        // calibration may fix (bounds 0.5–2).
+        let (samples, vehicle) = sweep([1.0, 3.0, 1.0], false, 9);
+        let e = run(&samples, &vehicle).unwrap_err().to_string();
+        assert!(e.contains("g_v ran into its bound") && e.contains("test flight"), "{e}");
     }
 
     #[test]
