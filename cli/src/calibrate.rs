@@ -754,7 +754,10 @@ mod tests {
         // calibration may fix (bounds 0.5–2).
         let (samples, vehicle) = sweep([1.0, 3.0, 1.0], false, 9);
         let e = run(&samples, &vehicle).unwrap_err().to_string();
-        assert!(e.contains("g_v ran into its bound") && e.contains("test flight"), "{e}");
+        assert!(
+            e.contains("g_v ran into its bound") && e.contains("test flight"),
+            "{e}"
+        );
     }
 
     #[test]

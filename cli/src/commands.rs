@@ -111,9 +111,11 @@ pub struct CalibrateArgs {
     /// Where to write the vehicle file with the calibrated `[linear]` table.
     #[arg(long)]
     pub out: PathBuf,
-    /// The estimator's configuration file (the built-in one when absent).
+    /// Pipeline configuration file, as `heliwind replay --config` takes it: its
+    /// `[notch-filter]` and `[estimator]` tables run the calibration's stages (the built-in
+    /// configurations where it has none).
     #[arg(long)]
-    pub estimator_config: Option<PathBuf>,
+    pub config: Option<PathBuf>,
     /// Print the calibration as one JSON document on stdout instead of the lines for people.
     #[arg(long)]
     pub json: bool,
@@ -528,22 +530,17 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
 }
 pub fn calibrate(a: CalibrateArgs) -> anyhow::Result<()> {
     use heliwind_cli::calibrate::{self, CalibrateError};
-    use heliwind_estimator::config::EstimatorConfig;
-    use heliwind_notch_filter::NotchConfig;
     refuse_output_over_inputs(
         &a.out,
         &given(&[
             ("capture", Some(&a.capture)),
             ("vehicle file", Some(&a.vehicle)),
-            ("estimator configuration", a.estimator_config.as_ref()),
+            ("configuration", a.config.as_ref()),
         ]),
     )?;
     check_output_file(&a.out)?;
     let (text, vehicle) = read_vehicle_file(&a.vehicle)?;
-    let estimator = match &a.estimator_config {
-        Some(path) => EstimatorConfig::load(path)?,
-        None => EstimatorConfig::builtin()?,
-    };
+    let (notch, estimator) = pipeline::stage_configs(a.config.as_deref())?;
     let file = a.capture.display().to_string();
     let capture =
         heliwind_shared::capture::read_capture(&a.capture).map_err(|e| BadInput(e.to_string()))?;
@@ -551,17 +548,13 @@ pub fn calibrate(a: CalibrateArgs) -> anyhow::Result<()> {
         .map_err(|e| BadInput(e.to_string()))?;
     drop(capture);
     let samples: Vec<_> = stream.samples.iter().map(|s| s.message).collect();
-    let cal = calibrate::calibrate(
-        &samples,
-        &vehicle,
-        &NotchConfig::shipped_default()?,
-        &estimator,
-        &file,
-    )
-    .map_err(|e| match e {
-        CalibrateError::Data { .. } => anyhow::Error::from(BadInput(e.to_string())),
-        other => other.into(),
-    })?;
+    let cal =
+        calibrate::calibrate(&samples, &vehicle, &notch, &estimator, &file).map_err(
+            |e| match e {
+                CalibrateError::Data { .. } => anyhow::Error::from(BadInput(e.to_string())),
+                other => other.into(),
+            },
+        )?;
     let name = a
         .capture
         .file_name()

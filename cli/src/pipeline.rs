@@ -226,46 +226,80 @@ fn wait_timeout(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
     None
 }
 
-/// Splits a pipeline configuration into one file per service (in `dir`); returns the
-/// `--config` argument of each service that has a table.
+/// The tables of a pipeline configuration, each as the text of its service's own
+/// configuration file, in the file's order.
 ///
 /// Each table is validated here, with the service's own loader, before any file is written or
 /// any service started: an error names the user's file and the full key (`estimator.ukf.alpha`),
 /// never the per-service copy in the working directory.
-fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, PathBuf>> {
+fn service_tables(config: &Path) -> anyhow::Result<Vec<(String, String)>> {
     let file = config.display().to_string();
     let text = heliwind_shared::config::read_text(config)?;
     let table = heliwind_shared::config::parse_document(&text, &file)?;
-    let mut out = BTreeMap::new();
+    let mut out = Vec::new();
     for (key, value) in table {
         let toml::Value::Table(t) = value else {
             bail!(BadInput(format!("{file}: key `{key}`: must be a table")));
         };
         let service_text = toml::to_string(&t).context("encoding a service config")?;
-        let path = dir.join(format!("{key}.toml"));
-        let origin = path.display().to_string();
         let checked = match key.as_str() {
             "notch-filter" => {
-                heliwind_notch_filter::NotchConfig::from_toml_str(&service_text, &origin).map(drop)
+                heliwind_notch_filter::NotchConfig::from_toml_str(&service_text, &file).map(drop)
             }
             "estimator" => {
-                heliwind_estimator::config::EstimatorConfig::from_toml_str(&service_text, &origin)
+                heliwind_estimator::config::EstimatorConfig::from_toml_str(&service_text, &file)
                     .map(drop)
             }
             "wind-stats" => {
-                heliwind_wind_stats::WindStatsConfig::from_toml_str(&service_text, &origin)
-                    .map(drop)
+                heliwind_wind_stats::WindStatsConfig::from_toml_str(&service_text, &file).map(drop)
             }
             _ => bail!(BadInput(format!(
                 "{file}: key `{key}`: unknown table (expected notch-filter, estimator, wind-stats)"
             ))),
         };
         checked.map_err(|e| e.within_table(&file, &key))?;
+        out.push((key, service_text));
+    }
+    Ok(out)
+}
+
+/// Splits a pipeline configuration into one file per service (in `dir`); returns the
+/// `--config` argument of each service that has a table.
+fn split_config(config: &Path, dir: &Path) -> anyhow::Result<BTreeMap<String, PathBuf>> {
+    let mut out = BTreeMap::new();
+    for (key, service_text) in service_tables(config)? {
+        let path = dir.join(format!("{key}.toml"));
         std::fs::write(&path, service_text)
             .with_context(|| format!("writing {}", path.display()))?;
         out.insert(key, path);
     }
     Ok(out)
+}
+
+/// The notch filter's and the estimator's configurations as a replay with the pipeline
+/// configuration `config` gives them to the services: each service's table, or its built-in
+/// default where there is none (or no file).
+pub fn stage_configs(
+    config: Option<&Path>,
+) -> anyhow::Result<(
+    heliwind_notch_filter::NotchConfig,
+    heliwind_estimator::config::EstimatorConfig,
+)> {
+    let tables = match config {
+        Some(path) => service_tables(path)?,
+        None => Vec::new(),
+    };
+    let table = |name: &str| tables.iter().find(|(k, _)| k == name).map(|(_, t)| t);
+    let origin = config.map(|p| p.display().to_string()).unwrap_or_default();
+    let notch = match table("notch-filter") {
+        Some(t) => heliwind_notch_filter::NotchConfig::from_toml_str(t, &origin)?,
+        None => heliwind_notch_filter::NotchConfig::shipped_default()?,
+    };
+    let estimator = match table("estimator") {
+        Some(t) => heliwind_estimator::config::EstimatorConfig::from_toml_str(t, &origin)?,
+        None => heliwind_estimator::config::EstimatorConfig::builtin()?,
+    };
+    Ok((notch, estimator))
 }
 
 /// Runs the whole pipeline on a capture.

@@ -337,6 +337,24 @@ fn a_bad_pipeline_configuration_is_refused_naming_the_users_file() {
         !stderr.contains("wind-stats.toml"),
         "names a temporary copy: {stderr}"
     );
+    // calibrate reads the same file the same way.
+    std::fs::write(&config, "[estimator.ukf]\nalpha = 1.0\n").unwrap();
+    let calibrated = dir.path().join("calibrated.toml");
+    refused(
+        "heliwind",
+        &[
+            p("calibrate"),
+            &capture,
+            p("--vehicle"),
+            &data("r50-60kg.toml"),
+            p("--config"),
+            &config,
+            p("--out"),
+            &calibrated,
+        ],
+        &["my-pipeline.toml: key `estimator.ukf.sigma_points`"],
+    );
+    assert!(!calibrated.exists());
     // A missing file: exit 2, the OS error said once.
     let missing = dir.path().join("absent.toml");
     let stderr = refused(
