@@ -107,7 +107,8 @@ pub(crate) fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<
 }
 
 /// Reads the log `other`, analyses it against the kind of reference `report` was judged
-/// against (an error when `other` lacks it; none when `report` had none) and puts it beside
+/// against (an error when `other` lacks it; the best available when `report` had none, and
+/// the comparison's `references` say which) and puts it beside
 /// `report`: the comparison goes into `report.md` as a section and into `comparison.json`,
 /// beside `report`'s files.
 ///
