@@ -10,9 +10,11 @@
 //! with the right gains it stays put. The calibration finds the gains `g_u g_v` that multiply
 //! the u and v columns of A's force and moment rows so that the estimate is steadiest over the
 //! sweep: Levenberg–Marquardt (`rmpfit`) on the deviations of 20 s means of the estimated
-//! horizontal wind from their flight mean, the estimator re-run over the whole flight for each
-//! evaluation. This is the constant-wind calibration of flight testing ("wind box"), with the
-//! helicopter's own model in place of a flow angle.
+//! horizontal wind from the wind reference's means over the same windows
+//! (`/reference/anemometer`) or, without one, from their flight mean, the estimator re-run
+//! over the whole flight for each evaluation. Without a reference this is the constant-wind
+//! calibration of flight testing ("wind box"), with the helicopter's own model in place of a
+//! flow angle.
 //!
 //! What the data cannot give, it refuses: a heading that does not turn (the gains trade one to
 //! one with the wind), a wind too light to load the derivatives. The vertical column is left
