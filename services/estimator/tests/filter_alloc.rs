@@ -38,6 +38,14 @@ fn a_filter_step_of_the_accel_bias_model_allocates_nothing() {
     steps_allocate_nothing(&EstimatorConfig::load(&path).unwrap(), &r50());
 }
 
+#[test]
+fn a_filter_step_of_the_gust_tuning_with_a_gust_table_allocates_nothing() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/gust.toml");
+    let mut vehicle = r50();
+    vehicle.gust = Some(heliwind_shared::vehicle::Gust::PAPER_TABLE_3);
+    steps_allocate_nothing(&EstimatorConfig::load(&path).unwrap(), &vehicle);
+}
+
 /// Steps of a stage for `vehicle` (the flight itself is the R-50's) with `config`.
 fn steps_allocate_nothing(config: &EstimatorConfig, vehicle: &heliwind_shared::vehicle::Vehicle) {
     // A wind from ahead so that every path runs: Pitot fused, INS fused, gates active.

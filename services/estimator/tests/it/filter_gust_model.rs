@@ -42,25 +42,52 @@ pub struct GustRun {
     pub non_finite: usize,
 }
 
-/// Flies `scenario` with `seed` for `duration_s` and runs the estimator with the flight's
-/// vehicle file, its `[gust]` table set to `gust`.
-pub fn fly(scenario: &str, seed: u64, duration_s: f64, gust: Option<Gust>) -> GustRun {
-    let scenario = Scenario::by_name(scenario).expect("scenario");
+/// The estimator configuration: `HELIWIND_GUST_CONFIG` when set, else `name` of
+/// `services/estimator/configs/` when given, else the shipped one.
+fn config(name: Option<&str>) -> EstimatorConfig {
+    match (std::env::var("HELIWIND_GUST_CONFIG"), name) {
+        (Ok(path), _) => EstimatorConfig::load(std::path::Path::new(&path)).unwrap(),
+        (Err(_), Some(name)) => EstimatorConfig::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(name),
+        )
+        .unwrap(),
+        (Err(_), None) => EstimatorConfig::builtin().unwrap(),
+    }
+}
+
+/// `name` whose truth is the vehicle file itself plus the paper's gust model (Table 3,
+/// Eq. 63): no derivative, mass or actuator errors; the sensors (noise, accelerometer and gyro
+/// biases, vibration) are the scenario's.
+fn model_consistent_with_gust(name: &str) -> Scenario {
+    let mut s = Scenario::by_name(name)
+        .expect("scenario")
+        .model_consistent();
+    s.truth.gust_model = Some(Gust::PAPER_TABLE_3);
+    s
+}
+
+/// Flies `scenario` with `seed` for `duration_s` and runs the estimator (`config`) with the
+/// flight's vehicle file, its `[gust]` table set to `gust`.
+pub fn fly(
+    scenario: &Scenario,
+    seed: u64,
+    duration_s: f64,
+    gust: Option<Gust>,
+    config: &EstimatorConfig,
+) -> GustRun {
     let base = Vehicle::default_r50().unwrap();
     let mut vehicle = scenario.vehicle_as_flown(&base);
     vehicle.gust = gust;
-    let config = match std::env::var("HELIWIND_GUST_CONFIG") {
-        Ok(path) => EstimatorConfig::load(std::path::Path::new(&path)).unwrap(),
-        Err(_) => EstimatorConfig::builtin().unwrap(),
-    };
-    let mut stage = Stage::new(&vehicle, &config).unwrap();
+    let mut stage = Stage::new(&vehicle, config).unwrap();
     let mut notch = NotchStage::new(&NotchConfig::shipped_default().unwrap(), &vehicle).unwrap();
     // (t, wind N E D, euler) of the estimate; (t, wind N E D) of the truth.
     let mut est: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
     let mut non_finite = 0;
     let mut truth: Vec<(f64, [f64; 3])> = Vec::new();
     let (mut nis, mut dof) = (0.0, 0.0);
-    simulate(&scenario, &base, seed, duration_s, &mut |s| match s {
+    simulate(scenario, &base, seed, duration_s, &mut |s| match s {
         Sample::Imu(m) => {
             if let Some(e) = stage.on_imu(&notch.process(&m)).estimate {
                 non_finite += usize::from(!e.wind_ned_mps.iter().all(|v| v.is_finite()));
@@ -138,12 +165,62 @@ pub fn fly(scenario: &str, seed: u64, duration_s: f64, gust: Option<Gust>) -> Gu
 
 #[test]
 fn the_estimator_with_the_gust_model_holds_a_flight_whose_truth_has_one() {
-    let r = fly("gust-closed", 11, 150.0, Some(Gust::PAPER_TABLE_3));
+    let scenario = Scenario::by_name("gust-closed").unwrap();
+    let r = fly(
+        &scenario,
+        11,
+        150.0,
+        Some(Gust::PAPER_TABLE_3),
+        &config(None),
+    );
     assert_eq!(r.states, heliwind_estimator::model::N_GUST);
     assert_eq!((r.reinitialisations, r.non_finite), (0, 0), "{r:?}");
     assert!(r.sustained_rms_kt < 1.0, "{r:?}");
     // Body x is the Pitot's axis: tracked far beyond the lateral axis with or without the model.
     assert!(r.bandwidth_radps[0] > 10.0, "{r:?}");
+}
+
+/// The test of the model, on flights whose truth is the vehicle file and the paper's
+/// gust model, with the default sensors (their accelerometer biases included), three seeds:
+/// with the `[gust]` table and `configs/gust.toml` the lateral tracking bandwidth is above
+/// 10 rad/s on every flight, where without the table (`configs/accel-bias.toml`, the same
+/// tuning) it is below 1, and the 60 s sustained-wind error over the three flights is no larger
+/// (single flights differ by a few hundredths of a knot either way).
+#[test]
+fn with_the_bias_states_the_gust_model_raises_the_lateral_bandwidth_and_keeps_the_sustained_wind() {
+    let scenario = model_consistent_with_gust("gust-closed");
+    let (with_config, without_config) =
+        (config(Some("gust.toml")), config(Some("accel-bias.toml")));
+    let (mut with_sq, mut without_sq) = (0.0, 0.0);
+    for seed in 21..24 {
+        let with = fly(
+            &scenario,
+            seed,
+            240.0,
+            Some(Gust::PAPER_TABLE_3),
+            &with_config,
+        );
+        let without = fly(&scenario, seed, 240.0, None, &without_config);
+        println!("seed {seed}: with {with:?}\n         without {without:?}");
+        assert_eq!(
+            with.states,
+            heliwind_estimator::model::N_GUST + 3,
+            "{with:?}"
+        );
+        assert_eq!(
+            (with.reinitialisations, with.non_finite),
+            (0, 0),
+            "{with:?}"
+        );
+        assert!(without.bandwidth_radps[1] < 1.0, "{without:?}");
+        assert!(with.bandwidth_radps[1] >= 10.0, "{with:?}");
+        with_sq += with.sustained_rms_kt.powi(2);
+        without_sq += without.sustained_rms_kt.powi(2);
+    }
+    assert!(
+        with_sq <= without_sq,
+        "RMS over the flights: with {with_sq} without {without_sq} (kt²)"
+    );
 }
 
 #[test]
@@ -155,7 +232,29 @@ fn bandwidth_with_and_without_the_gust_model() {
         .unwrap_or(2);
     let scenarios = std::env::var("HELIWIND_GUST_SCENARIOS")
         .unwrap_or_else(|_| "gust-closed,gust-open,paper-closed".into());
+    // HELIWIND_GUST_TRUTH=model-consistent: the truth is the vehicle file and the paper's gust
+    // model only. HELIWIND_GUST_AIRFRAME=A: every flight flies airframe A.
+    // HELIWIND_GUST_SENSORS=accel-bias-only: perfect sensors but for the default accelerometer
+    // biases (docs/gust-model.md, "Why the bias states"); HELIWIND_GUST_TURBULENCE=off.
+    let consistent = std::env::var("HELIWIND_GUST_TRUTH").is_ok_and(|t| t == "model-consistent");
+    let bias_only = std::env::var("HELIWIND_GUST_SENSORS").is_ok_and(|s| s == "accel-bias-only");
+    let calm = std::env::var("HELIWIND_GUST_TURBULENCE").is_ok_and(|t| t == "off");
+    let airframe: Option<u64> = std::env::var("HELIWIND_GUST_AIRFRAME")
+        .ok()
+        .map(|a| a.parse().expect("HELIWIND_GUST_AIRFRAME: an integer"));
     for scenario in scenarios.split(',') {
+        let mut flight = if consistent {
+            model_consistent_with_gust(scenario)
+        } else {
+            Scenario::by_name(scenario).expect("scenario")
+        };
+        flight.truth.airframe_seed = airframe.or(flight.truth.airframe_seed);
+        if bias_only {
+            let bias = flight.sensors.imu.accel_bias_std_mps2;
+            flight = flight.ideal_sensors();
+            flight.sensors.imu.accel_bias_std_mps2 = bias;
+        }
+        flight.wind.turbulence.enabled &= !calm;
         for seed in 1..=seeds {
             // HELIWIND_GUST_VEHICLE=FILE: the `[gust]` table of that file (e.g. one that
             // `heliwind identify` wrote from another flight) as a third run.
@@ -165,7 +264,7 @@ fn bandwidth_with_and_without_the_gust_model() {
                 runs.push(("file", Some(v.gust.expect("the file has no [gust] table"))));
             }
             for (label, gust) in runs {
-                let r = fly(scenario, seed, 360.0, gust);
+                let r = fly(&flight, seed, 360.0, gust, &config(None));
                 println!(
                     "{scenario:<13} seed {seed} [gust] {label:<6} bandwidth x {:5.1} y {:5.1} rad/s  60 s error {:.3} kt  NIS/dof {:.2}",
                     r.bandwidth_radps[0], r.bandwidth_radps[1], r.sustained_rms_kt, r.nis_per_dof
