@@ -226,7 +226,7 @@ impl StepReport {
 }
 
 /// Health counters of the filter since construction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FilterCounters {
     /// Steps run (predict + update).
     pub steps: u64,
@@ -239,6 +239,22 @@ pub struct FilterCounters {
     /// Samples the gate would reject that were used anyway because the group had hit the cap
     /// (its states reset to them, or fused), per group.
     pub forced: [u64; GROUPS],
+    /// Σ NIS of each group's own rows (on the group's block of P_z), per group, over the
+    /// samples fused after the ungated start (a sample the gate rejects is not counted): with
+    /// [`FilterCounters::group_rows`] the consistency of each sensor's stated noise and the
+    /// model's prediction of it.
+    pub group_nis: [f64; GROUPS],
+    /// Σ rows behind [`FilterCounters::group_nis`], per group.
+    pub group_rows: [u64; GROUPS],
+}
+
+impl FilterCounters {
+    /// Mean NIS per row of each group (`None` for a group that never reached the filter).
+    pub fn group_nis_per_dof(&self) -> [Option<f64>; GROUPS] {
+        std::array::from_fn(|g| {
+            (self.group_rows[g] > 0).then(|| self.group_nis[g] / self.group_rows[g] as f64)
+        })
+    }
 }
 
 /// The wind estimator's unscented Kalman filter on `NA` augmented states with `SA = 2·NA + 1`
@@ -593,9 +609,14 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
                 continue;
             }
             let (first, count) = group.rows();
+            // The group's own NIS, on its block of P_z: for the gate and the group's consistency.
+            let nis = if gating {
+                innovation.group_nis(first..first + count)?.value
+            } else {
+                0.0
+            };
             let accept = match self.config.gates[g] {
                 Gate::Threshold(limit) if gating => {
-                    let nis = innovation.group_nis(first..first + count)?.value;
                     if nis <= limit {
                         self.consecutive[g] = 0;
                         true
@@ -624,6 +645,10 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
             if accept {
                 for row in active.iter_mut().skip(first).take(count) {
                     *row = true;
+                }
+                if gating {
+                    self.counters.group_nis[g] += nis;
+                    self.counters.group_rows[g] += count as u64;
                 }
             }
         }

@@ -34,6 +34,9 @@ pub struct GustRun {
     pub sustained_rms_kt: f64,
     /// Σ NIS / Σ dof.
     pub nis_per_dof: f64,
+    /// NIS per row of each measurement group on its own rows (rates, accel, attitude, Pitot,
+    /// velocity), NaN for a group never fused.
+    pub group_nis_per_dof: [f64; 5],
     /// States of the filter that ran.
     pub states: usize,
     /// Re-initialisations after the first start.
@@ -157,6 +160,11 @@ pub fn fly(
         bandwidth_radps,
         sustained_rms_kt: (sq / count).sqrt() / KT_MPS,
         nis_per_dof: nis / dof,
+        group_nis_per_dof: stage
+            .filter()
+            .counters()
+            .group_nis_per_dof()
+            .map(|v| v.unwrap_or(f64::NAN)),
         states: stage.filter().states(),
         reinitialisations: stage.counters().reinitialisations,
         non_finite,
@@ -266,8 +274,12 @@ fn bandwidth_with_and_without_the_gust_model() {
             for (label, gust) in runs {
                 let r = fly(&flight, seed, 360.0, gust, &config(None));
                 println!(
-                    "{scenario:<13} seed {seed} [gust] {label:<6} bandwidth x {:5.1} y {:5.1} rad/s  60 s error {:.3} kt  NIS/dof {:.2}",
-                    r.bandwidth_radps[0], r.bandwidth_radps[1], r.sustained_rms_kt, r.nis_per_dof
+                    "{scenario:<13} seed {seed} [gust] {label:<6} bandwidth x {:5.1} y {:5.1} rad/s  60 s error {:.3} kt  NIS/dof {:.2} (rates accel attitude Pitot velocity {:.2?})",
+                    r.bandwidth_radps[0],
+                    r.bandwidth_radps[1],
+                    r.sustained_rms_kt,
+                    r.nis_per_dof,
+                    r.group_nis_per_dof
                 );
             }
         }

@@ -109,3 +109,48 @@ fn a_heading_through_plus_minus_180_degrees_does_not_disturb_the_estimate() {
         assert!(e.euler_rad[2] > -PI && e.euler_rad[2] <= PI);
     }
 }
+
+/// Each measurement group's own NIS per row (`FilterCounters::group_nis_per_dof`) reads ≈ 1
+/// on a filter that is consistent with its data: the truth is the filter's model, the wind is
+/// constant, the filter's R is the flight's sensor noise and its Q is small. The diagnostic
+/// that says which sensor's stated noise disagrees with the model's prediction
+/// (docs/estimator-v2.md, "NIS per group").
+#[test]
+fn each_groups_nis_per_row_is_one_when_the_filter_matches_its_data() {
+    use heliwind_estimator::config::{GROUPS, Group};
+    use heliwind_estimator::model::{N, zidx};
+
+    let spec = FlightSpec::hover(r50(), 60.0, [-4.0, 2.0, 0.0], 0.3, 51);
+    let noise = spec.noise;
+    let flight = fly(&spec);
+    let mut config = constant_wind_config();
+    let f = &mut config.filter;
+    for i in 0..N {
+        f.process_noise_per_sqrt_s[i] = 1e-4;
+    }
+    let sigma = &mut f.measurement_std;
+    for k in 0..3 {
+        sigma[zidx::RATES + k] = noise.gyro_radps;
+        sigma[zidx::ACCEL + k] = noise.accel_mps2;
+        sigma[zidx::VEL + k] = noise.velocity_mps;
+    }
+    sigma[zidx::PHI] = noise.attitude_rad;
+    sigma[zidx::THETA] = noise.attitude_rad;
+    sigma[zidx::PSI] = noise.yaw_rad;
+    sigma[zidx::PITOT] = noise.pitot_mps;
+    let mut stage = Stage::new(&r50(), &config).unwrap();
+    run(&mut stage, &flight.messages);
+    let counters = *stage.filter().counters();
+    let per_dof = counters.group_nis_per_dof();
+    eprintln!("NIS per row, rates accel attitude Pitot velocity: {per_dof:.3?}");
+    assert_eq!(
+        counters.group_rows[Group::Rates as usize],
+        counters.group_rows[Group::Accel as usize]
+    );
+    assert!(counters.group_rows[Group::Rates as usize] > 3 * 10_000);
+    assert_eq!(per_dof.len(), GROUPS);
+    for (group, v) in Group::ALL.iter().zip(per_dof) {
+        let v = v.expect("every group reached the filter");
+        assert!((0.8..1.25).contains(&v), "{group:?}: NIS per row {v:.3}");
+    }
+}

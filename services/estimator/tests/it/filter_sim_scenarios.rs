@@ -46,6 +46,9 @@ struct Accuracy {
     bias_body_mps: [f64; 2],
     /// Σ NIS / Σ dof over the flight's updates (a consistent filter: 1).
     nis_per_dof: f64,
+    /// The same per measurement group on the group's own rows (rates, accel, attitude, Pitot,
+    /// velocity; `FilterCounters::group_nis_per_dof`), NaN for a group never fused.
+    group_nis_per_dof: [f64; 5],
     /// RMS over the flight of the instantaneous wind error over its stated 1σ, N and E
     /// (a consistent filter: 1).
     error_per_sigma: [f64; 2],
@@ -139,6 +142,11 @@ fn evaluate(
         reinitialisations: stage.counters().reinitialisations,
         rejected: stage.counters().rejected,
         rejections: stage.filter().counters().rejections,
+        group_nis_per_dof: stage
+            .filter()
+            .counters()
+            .group_nis_per_dof()
+            .map(|v| v.unwrap_or(f64::NAN)),
         ..Accuracy::default()
     };
     acc.non_finite_outputs = estimates
@@ -284,7 +292,7 @@ fn config() -> EstimatorConfig {
 
 fn print(a: &Accuracy) {
     eprintln!(
-        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  NIS/dof {:.2}  err/σ N {:.2} E {:.2}  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
+        "{:16} seed {:2}: speed {:5.2} kt rms ({:5.2} max)  dir {:5.2}° rms ({:5.2} max)  NIS/dof {:.2} (rates accel attitude Pitot velocity {:.2?})  err/σ N {:.2} E {:.2}  bias N {:+.2} E {:+.2} m/s  inst {:.2} m/s  truth {:5.2} kt  body x {:+.2} y {:+.2}  pitot {:.2}  reinit {} rejected {} {:?} nan {} conv {:.2}",
         a.scenario,
         a.seed,
         a.speed_rms_kt,
@@ -292,6 +300,7 @@ fn print(a: &Accuracy) {
         a.direction_rms_deg,
         a.direction_max_deg,
         a.nis_per_dof,
+        a.group_nis_per_dof,
         a.error_per_sigma[0],
         a.error_per_sigma[1],
         a.bias_ne_mps[0],
@@ -344,8 +353,10 @@ fn sustained_wind_accuracy_on_every_scenario() {
             .map(|a| 0.5 * (a.error_per_sigma[0] + a.error_per_sigma[1]))
             .sum::<f64>()
             / n;
+        let groups: [f64; 5] =
+            std::array::from_fn(|g| sel.iter().map(|a| a.group_nis_per_dof[g]).sum::<f64>() / n);
         eprintln!(
-            "{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms, NIS/dof {nis:.2}, error/σ {ratio:.2}"
+            "{name:16} over {n} seeds: speed {s:.3} kt rms, direction {d:.2}° rms, NIS/dof {nis:.2} (rates accel attitude Pitot velocity {groups:.2?}), error/σ {ratio:.2}"
         );
         // The README's table row.
         println!("| {name} | {s:.2} | {d:.1} | {nis:.2} | {ratio:.2} |");
