@@ -9,7 +9,11 @@
 # file as flown with configs/accel-bias.toml (the same tuning without the gust model); and the
 # vehicle file as flown with the shipped configuration. `heliwind report` scores each against
 # truth: the 60 s sustained-wind error, the lateral (body y) tracking bandwidth, NIS/dof.
-# Usage: scripts/bench-gust.sh [OUT_DIR] [AIRFRAME] [FLIGHTS]   (release build; ~1 min a flight)
+# With CALIBRATE=1 the vehicle file as flown is first calibrated on a heading sweep of the same
+# airframe (`heading-sweep`, seed 100 + airframe, `heliwind calibrate`) and the calibrated file
+# takes its place everywhere (identification and the three replays).
+# Usage: [CALIBRATE=1] scripts/bench-gust.sh [OUT_DIR] [AIRFRAME] [FLIGHTS]
+#        (release build; ~1.5 min an airframe and three flights)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-target/bench-gust}
@@ -39,6 +43,14 @@ d="$out/$airframe"
 mkdir -p "$d"
 "$h" sim gust-open --seed $((100 + airframe)) --airframe-seed "$airframe" \
   --out "$d/identification.mcap" --vehicle-out "$d/flown.toml" > /dev/null
+if [ "${CALIBRATE:-0}" = 1 ]; then
+  "$h" sim heading-sweep --seed $((100 + airframe)) --airframe-seed "$airframe" \
+    --out "$d/sweep.mcap" > /dev/null
+  "$h" calibrate "$d/sweep.mcap" --vehicle "$d/flown.toml" --out "$d/calibrated.toml" \
+    > "$d/calibration.txt" 2>&1
+  echo "airframe $airframe, calibrated on heading-sweep seed $((100 + airframe)): $(sed -n 's/^gains of .*: //p' "$d/calibration.txt")"
+  cp "$d/calibrated.toml" "$d/flown.toml"
+fi
 "$h" identify "$d/identification.mcap" --vehicle "$d/flown.toml" --out "$d/flown-gust.toml" \
   > "$d/identify.txt"
 echo "airframe $airframe, identified on gust-open seed $((100 + airframe)): $(grep -c ' yes$' "$d/identify.txt") parameters identified, average cost $(sed -n 's/^average *//p' "$d/identify.txt") ($d/identify.txt)"
