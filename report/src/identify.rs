@@ -3,8 +3,24 @@
 //!
 //! 1. **Signals** on a 50 Hz grid: the outputs `y = [a_x a_y a_z p q r]` (accelerometer and
 //!    gyro, the notch-filtered IMU when the file has it), the controls `u` each delayed by its
-//!    `delay_s`, and the body wind `V_wind = C W` from `/truth/wind` (rotated with the INS
-//!    attitude). Each channel's mean is removed.
+//!    `delay_s`, and the body wind `V_wind = C W` (rotated with the INS attitude) from
+//!    `/truth/wind`, or else from `/reference/anemometer` advanced by its lag (below). Each
+//!    channel's mean is removed.
+//!
+//!    **The anemometer's lag.** A ground anemometer upwind sees each eddy before the helicopter
+//!    does, `distance / wind speed` earlier. The lag is found against the one sensor on board
+//!    that reads the wind at the helicopter without a model, the Pitot: the body-x wind
+//!    `U_w = u − V_i` (INS velocity in body axes minus the Pitot's airspeed, where the Pitot
+//!    reads above [`PITOT_MIN_MPS`]) against the anemometer's wind projected on the same body
+//!    x axis, `x_C(t) · W(t − τ)`, both without the anemometer's mean wind (its projection on
+//!    a turning body x would correlate them whatever the turbulence), by the normalised
+//!    cross-correlation for `|τ| ≤` [`LAG_SEARCH_S`]: whole grid intervals, then tenths of one
+//!    around the best, the peak refined by a parabola. The air reaches the helicopter `τ`
+//!    after it passed the anemometer at the helicopter's mean position, later by `Δξ/V` where
+//!    it is `Δξ` further downwind (INS position, the anemometer's mean wind `V`: Taylor's
+//!    frozen field); the search and the wind used for the responses both take that into
+//!    account. A correlation below [`MIN_LAG_CORRELATION`] is refused: the lag is not known.
+//!    (`heliwind report` finds the lag against the estimate; a capture has none.)
 //! 2. **The control contribution removed** (Eq. 54) in the frequency domain, segment by
 //!    segment: `y_w(ω) = y(ω) − H_uy(ω) u(ω)` with `H_uy` the vehicle's linear model
 //!    (Eq. 13), `x = (jωI − A)⁻¹ B u`, `a = ẋ_{u v w} − (gravity)`, `[p q r] = x_{p q r}`.
@@ -37,7 +53,7 @@ use std::path::Path;
 
 use heliwind_shared::capture;
 use heliwind_shared::frames::{dcm_ned_to_body, rotate};
-use heliwind_shared::messages::{Controls, Imu, Ins, TruthWind};
+use heliwind_shared::messages::{Air, Anemometer, Controls, Imu, Ins, TruthWind};
 use heliwind_shared::topics;
 use heliwind_shared::vehicle::limits::GUST_TAU_S;
 use heliwind_shared::vehicle::{CONTROLS, GUST_COUPLING_ROWS, GUST_STATES, Gust, STATES, Vehicle};
@@ -70,6 +86,15 @@ pub const MAX_CRAMER_RAO: f64 = 0.2;
 pub const MIN_TAU_S: f64 = 0.01;
 /// How much the cost may rise when an M_g entry is fixed at 0 (ratio to the full model's).
 pub const MAX_COST_RISE: f64 = 1.05;
+/// Lags of the anemometer searched: ±this, s.
+pub const LAG_SEARCH_S: f64 = 15.0;
+/// Least correlation of the anemometer's body-x wind with the Pitot's for its lag to be used.
+/// Turbulence stays correlated for seconds, so over a minute chance alone gives ~0.6 at the best
+/// of 1500 lags (another flight's anemometer against this flight's Pitot: 0.59); the same
+/// flight's reads 0.97–0.98 (tests).
+pub const MIN_LAG_CORRELATION: f64 = 0.8;
+/// Least Pitot reading used for the lag, m/s (below, a Pitot reads nothing useful).
+pub const PITOT_MIN_MPS: f64 = 1.5;
 /// Parameters of the fit: 4 time constants, 2 gains, M_g's 24 entries.
 pub const PARAMS: usize = GUST_STATES + 2 + GUST_COUPLING_ROWS * GUST_STATES;
 
@@ -153,11 +178,28 @@ pub struct Parameter {
     pub fixed_at_zero: bool,
 }
 
+/// Where the identification's wind came from.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "topic", rename_all = "snake_case")]
+pub enum WindReference {
+    /// `/truth/wind`, the wind at the CG.
+    Truth,
+    /// `/reference/anemometer`, used `lag_s` later (its lag behind the Pitot's body-x wind).
+    Anemometer {
+        /// The lag applied, s (> 0: the anemometer sees the wind first).
+        lag_s: f64,
+        /// The normalised cross-correlation at that lag.
+        correlation: f64,
+    },
+}
+
 /// The result of an identification.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Identification {
     /// The identified gust model.
     pub gust: Gust,
+    /// The wind reference the responses were measured against.
+    pub reference: WindReference,
     /// The responses in the fit.
     pub responses: Vec<Response>,
     /// The mean of their costs.
@@ -285,6 +327,7 @@ struct Signals {
     u: [Vec<f64>; CONTROLS],
     w: [Vec<f64>; 3],
     valid: Vec<bool>,
+    reference: WindReference,
 }
 
 /// Linear interpolation in a time-sorted series at increasing times.
@@ -340,6 +383,232 @@ fn series<T, const K: usize>(
     out
 }
 
+/// How the air the anemometer measured reaches the helicopter (module doc): `lag_s` later at
+/// the helicopter's mean position, and later still by its downwind displacement over the
+/// advection speed (Taylor's frozen field).
+#[derive(Debug, Clone, Copy)]
+struct Advection {
+    lag_s: f64,
+    correlation: f64,
+    /// Mean horizontal wind speed at the anemometer, m/s.
+    speed_mps: f64,
+    /// Unit vector the mean wind blows towards, north and east.
+    downwind: [f64; 2],
+    /// The helicopter's mean horizontal position, NED, m.
+    mean_position_m: [f64; 2],
+}
+
+impl Advection {
+    /// When the air at the helicopter at `t` (at `position_m`) passed the anemometer.
+    fn passed_anemometer_at(&self, t: f64, position_m: [f64; 3]) -> f64 {
+        t - self.lag_s - self.downwind_s(position_m)
+    }
+
+    /// The extra travel time to `position_m` beyond the mean position, s.
+    fn downwind_s(&self, position_m: [f64; 3]) -> f64 {
+        ((position_m[0] - self.mean_position_m[0]) * self.downwind[0]
+            + (position_m[1] - self.mean_position_m[1]) * self.downwind[1])
+            / self.speed_mps
+    }
+}
+
+/// The linear interpolation of the time-sorted `samples` at `t`, if the samples around it are
+/// at most `max_gap_s` apart.
+fn interpolate_at<const K: usize>(
+    samples: &[(f64, [f64; K])],
+    t: f64,
+    max_gap_s: f64,
+) -> Option<[f64; K]> {
+    let i = samples.partition_point(|(ts, _)| *ts <= t);
+    let ((t0, v0), (t1, v1)) = (*samples.get(i.checked_sub(1)?)?, *samples.get(i)?);
+    if t1 - t0 > max_gap_s || t1 <= t0 {
+        return None;
+    }
+    let f = (t - t0) / (t1 - t0);
+    Some(std::array::from_fn(|k| v0[k] + f * (v1[k] - v0[k])))
+}
+
+/// Least mean wind at the anemometer for its eddies to be carried to the helicopter, m/s.
+const MIN_ADVECTION_MPS: f64 = 1.0;
+
+/// The anemometer's lag behind the Pitot's body-x wind (module doc); `Err` says why it cannot
+/// be found.
+fn anemometer_lag(
+    anemometer: &[(f64, [f64; 3])],
+    air: &[(f64, [f64; 1])],
+    attitude: &[(f64, [f64; 3])],
+    velocity: &[(f64, [f64; 3])],
+    position: &[(f64, [f64; 3])],
+) -> Result<Advection, String> {
+    let mean_of = |samples: &[(f64, [f64; 3])]| -> [f64; 2] {
+        let finite: Vec<&[f64; 3]> = samples
+            .iter()
+            .map(|(_, v)| v)
+            .filter(|v| v[0].is_finite() && v[1].is_finite())
+            .collect();
+        let n = finite.len().max(1) as f64;
+        [0, 1].map(|k| finite.iter().map(|v| v[k]).sum::<f64>() / n)
+    };
+    let mean_wind = mean_of(anemometer);
+    let down: Vec<f64> = anemometer
+        .iter()
+        .map(|(_, w)| w[2])
+        .filter(|v| v.is_finite())
+        .collect();
+    let sustained = [
+        mean_wind[0],
+        mean_wind[1],
+        down.iter().sum::<f64>() / down.len().max(1) as f64,
+    ];
+    let speed_mps = mean_wind[0].hypot(mean_wind[1]);
+    if speed_mps.is_nan() || speed_mps < MIN_ADVECTION_MPS {
+        return Err(format!(
+            "the mean wind at the anemometer is {speed_mps:.2} m/s: below {MIN_ADVECTION_MPS} m/s it does not carry its eddies to the helicopter, so its lag is not defined"
+        ));
+    }
+    let mut advection = Advection {
+        lag_s: 0.0,
+        correlation: 0.0,
+        speed_mps,
+        downwind: mean_wind.map(|w| w / speed_mps),
+        mean_position_m: mean_of(position),
+    };
+    let dt = 1.0 / GRID_HZ;
+    let first = [anemometer[0].0, air[0].0, attitude[0].0, velocity[0].0]
+        .into_iter()
+        .fold(f64::MIN, f64::max);
+    let last = [
+        anemometer[anemometer.len() - 1].0,
+        air[air.len() - 1].0,
+        attitude[attitude.len() - 1].0,
+        velocity[velocity.len() - 1].0,
+    ]
+    .into_iter()
+    .fold(f64::MAX, f64::min);
+    let n = if last > first {
+        ((last - first) / dt) as usize
+    } else {
+        0
+    };
+    let max_shift = (LAG_SEARCH_S / dt) as usize;
+    // On the grid: the Pitot's body-x wind, body x in NED and the extra travel time to the
+    // helicopter (where the Pitot reads); the anemometer's wind.
+    let (mut ca, mut cp, mut cn, mut cv, mut cx) = (
+        Cursor::new(anemometer),
+        Cursor::new(air),
+        Cursor::new(attitude),
+        Cursor::new(velocity),
+        Cursor::new(position),
+    );
+    let along = |x: &[f64; 3], w: &[f64; 3]| x[0] * w[0] + x[1] * w[1] + x[2] * w[2];
+    let turbulence = |w: [f64; 3]| -> [f64; 3] { std::array::from_fn(|k| w[k] - sustained[k]) };
+    let mut pitot_wind: Vec<Option<(f64, [f64; 3], f64)>> = Vec::with_capacity(n);
+    let mut wind: Vec<Option<[f64; 3]>> = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = first + k as f64 * dt;
+        let w = ca.interpolate(t, 0.1);
+        wind.push(
+            w.filter(|w| w.iter().all(|v| v.is_finite()))
+                .map(turbulence),
+        );
+        let held = (
+            cp.hold(t, 0.05),
+            cn.hold(t, 0.1),
+            cv.hold(t, 0.1),
+            cx.hold(t, 0.1),
+        );
+        let sample = match held {
+            (Some([v_i]), Some(att), Some(v_ned), Some(pos)) if v_i >= PITOT_MIN_MPS => {
+                let c = dcm_ned_to_body(att);
+                let u = rotate(&c, v_ned)[0];
+                let x_axis = [c[0][0], c[0][1], c[0][2]];
+                let extra_s = advection.downwind_s(pos);
+                // Both sides without the sustained wind: its projection on a turning body x
+                // would correlate them whatever the turbulence.
+                let gust = u - v_i - along(&x_axis, &sustained);
+                (gust.is_finite() && extra_s.is_finite()).then_some((gust, x_axis, extra_s))
+            }
+            _ => None,
+        };
+        pitot_wind.push(sample);
+    }
+    let correlation_of = |pairs: &mut dyn Iterator<Item = (f64, f64)>| -> Option<f64> {
+        let (mut count, mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (a, b) in pairs {
+            count += 1.0;
+            sa += a;
+            sb += b;
+            saa += a * a;
+            sbb += b * b;
+            sab += a * b;
+        }
+        if count < NPERSEG as f64 {
+            return None;
+        }
+        let (va, vb) = (saa - sa * sa / count, sbb - sb * sb / count);
+        (va > 0.0 && vb > 0.0).then(|| (sab - sa * sb / count) / (va * vb).sqrt())
+    };
+    // Whole grid intervals first: the anemometer's sample on the grid nearest to the instant.
+    let coarse = |shift: isize| -> Option<f64> {
+        correlation_of(&mut (0..n).filter_map(|i: usize| {
+            let (a, x, extra_s) = pitot_wind[i]?;
+            let j = i.checked_add_signed(-shift - (extra_s / dt).round() as isize)?;
+            Some((a, along(&x, &(*wind.get(j)?)?)))
+        }))
+    };
+    let best = (-(max_shift as isize)..=max_shift as isize)
+        .filter_map(|shift| coarse(shift).map(|r| (shift, r)))
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((shift, _)) = best else {
+        return Err(format!(
+            "the Pitot (reading ≥ {PITOT_MIN_MPS} m/s) and the anemometer overlap for less than {:.1} s: the anemometer's lag cannot be found",
+            NPERSEG as f64 * dt
+        ));
+    };
+    // Then a tenth of an interval around it, the anemometer interpolated at each instant.
+    let fine_step = dt / 10.0;
+    let fine = |lag_s: f64| -> Option<f64> {
+        correlation_of(&mut (0..n).filter_map(|i: usize| {
+            let (a, x, extra_s) = pitot_wind[i]?;
+            let t = first + i as f64 * dt - lag_s - extra_s;
+            Some((
+                a,
+                along(&x, &turbulence(interpolate_at(anemometer, t, 0.1)?)),
+            ))
+        }))
+    };
+    let lags: Vec<f64> = (-15..=15)
+        .map(|m| shift as f64 * dt + f64::from(m) * fine_step)
+        .collect();
+    let r: Vec<Option<f64>> = lags.iter().map(|&l| fine(l)).collect();
+    let Some((i, peak)) = r
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| v.map(|v| (i, v)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+    else {
+        return Err("the anemometer's lag cannot be refined: too little overlap".into());
+    };
+    if peak < MIN_LAG_CORRELATION {
+        return Err(format!(
+            "the anemometer's wind correlates with the Pitot's body-x wind at most {peak:.2} (at a lag of {:.2} s; at least {MIN_LAG_CORRELATION} needed): its lag is not known, so it cannot stand for the wind at the helicopter",
+            lags[i]
+        ));
+    }
+    // A parabola through the peak and its neighbours.
+    let neighbours = (
+        i.checked_sub(1).and_then(|k| r[k]),
+        r.get(i + 1).copied().flatten(),
+    );
+    let offset = match neighbours {
+        (Some(a), Some(c)) if a - 2.0 * peak + c < 0.0 => 0.5 * (a - c) / (a - 2.0 * peak + c),
+        _ => 0.0,
+    };
+    advection.lag_s = lags[i] + offset * fine_step;
+    advection.correlation = peak;
+    Ok(advection)
+}
+
 fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
     let file = path.display().to_string();
     let missing = |topic: &str| IdentifyError::Data {
@@ -352,6 +621,8 @@ fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
         topics::SENSORS_INS.name(),
         topics::FCS_CONTROLS.name(),
         topics::TRUTH_WIND.name(),
+        topics::REFERENCE_ANEMOMETER.name(),
+        topics::SENSORS_AIR.name(),
     ];
     let cap = capture::read_topics(path, &names)?;
     let mut imu: Vec<Imu> = cap.messages(topics::FILTERED_IMU.name());
@@ -360,14 +631,13 @@ fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
     }
     let ins: Vec<Ins> = cap.messages(topics::SENSORS_INS.name());
     let controls: Vec<Controls> = cap.messages(topics::FCS_CONTROLS.name());
-    let wind: Vec<TruthWind> = cap.messages(topics::TRUTH_WIND.name());
+    let truth: Vec<TruthWind> = cap.messages(topics::TRUTH_WIND.name());
     if imu.is_empty() {
         return Err(missing(topics::SENSORS_IMU.name()));
     }
     for (topic, n) in [
         (topics::SENSORS_INS.name(), ins.len()),
         (topics::FCS_CONTROLS.name(), controls.len()),
-        (topics::TRUTH_WIND.name(), wind.len()),
     ] {
         if n == 0 {
             return Err(missing(topic));
@@ -379,9 +649,68 @@ fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
         v[3..].copy_from_slice(&m.gyro_radps);
         (m.t_ns, v)
     });
+    let velocity = series(&ins, |m| (m.t_ns, m.vel_ned_mps));
+    let position = series(&ins, |m| (m.t_ns, m.pos_ned_m));
     let ins = series(&ins, |m| (m.t_ns, m.euler_rad));
     let controls = series(&controls, |m| (m.t_ns, m.controls));
-    let wind = series(&wind, |m| (m.t_ns, m.wind_ned_mps));
+    let (wind, reference) = if truth.is_empty() {
+        let anemometer: Vec<Anemometer> = cap.messages(topics::REFERENCE_ANEMOMETER.name());
+        if anemometer.is_empty() {
+            return Err(IdentifyError::Data {
+                file,
+                reason: format!(
+                    "no `{}` and no `{}` samples: the identification needs a wind reference",
+                    topics::TRUTH_WIND.name(),
+                    topics::REFERENCE_ANEMOMETER.name()
+                ),
+            });
+        }
+        let air: Vec<Air> = cap.messages(topics::SENSORS_AIR.name());
+        if air.is_empty() {
+            return Err(IdentifyError::Data {
+                file,
+                reason: format!(
+                    "no `{}` samples: the anemometer's lag is found against the Pitot, and without `{}` there is no other wind reference",
+                    topics::SENSORS_AIR.name(),
+                    topics::TRUTH_WIND.name()
+                ),
+            });
+        }
+        let anemometer = series(&anemometer, |m| (m.t_ns, m.wind_ned_mps));
+        let air = series(&air, |m| (m.t_ns, [m.airspeed_mps]));
+        let advection =
+            anemometer_lag(&anemometer, &air, &ins, &velocity, &position).map_err(|reason| {
+                IdentifyError::Data {
+                    file: file.clone(),
+                    reason,
+                }
+            })?;
+        // The wind at the helicopter on a 100 Hz series: the anemometer's at the instant the
+        // air passed it.
+        let mut cx = Cursor::new(&position);
+        let (from, to) = (
+            anemometer[0].0 + advection.lag_s,
+            anemometer[anemometer.len() - 1].0 + advection.lag_s,
+        );
+        let wind = (0..((to - from) * 100.0).max(0.0) as usize)
+            .map(|k| from + k as f64 * 0.01)
+            .filter_map(|t| {
+                let pos = cx.hold(t, 0.1)?;
+                let w = interpolate_at(&anemometer, advection.passed_anemometer_at(t, pos), 0.1)?;
+                Some((t, w))
+            })
+            .collect();
+        let reference = WindReference::Anemometer {
+            lag_s: advection.lag_s,
+            correlation: advection.correlation,
+        };
+        (wind, reference)
+    } else {
+        (
+            series(&truth, |m| (m.t_ns, m.wind_ned_mps)),
+            WindReference::Truth,
+        )
+    };
     let max_delay = vehicle.delay_s.iter().copied().fold(0.0, f64::max);
     let first = [imu[0].0, ins[0].0, controls[0].0 + max_delay, wind[0].0]
         .into_iter()
@@ -417,6 +746,7 @@ fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
         u: Default::default(),
         w: Default::default(),
         valid: Vec::with_capacity(n),
+        reference,
     };
     for k in 0..n {
         let t = first + k as f64 * dt;
@@ -959,6 +1289,7 @@ pub fn identify_from(
         .collect();
     Ok(Identification {
         gust,
+        reference: s.reference,
         responses,
         average_cost,
         parameters,
@@ -984,6 +1315,13 @@ impl Identification {
             BAND_RADPS[0],
             BAND_RADPS[1]
         )];
+        lines.push(match self.reference {
+            WindReference::Truth => format!("wind reference: {}", topics::TRUTH_WIND.name()),
+            WindReference::Anemometer { lag_s, correlation } => format!(
+                "wind reference: {}, used {lag_s:.2} s later (its lag behind the Pitot's body-x wind; correlation {correlation:.2})",
+                topics::REFERENCE_ANEMOMETER.name()
+            ),
+        });
         lines.push("parameter          value      Cramér–Rao  identified".into());
         for p in &self.parameters {
             let bound = match p.cramer_rao {

@@ -119,6 +119,115 @@ fn a_helicopter_without_gust_dynamics_is_not_given_identified_time_constants() {
     }
 }
 
+/// `flight`'s capture without the truth topics: what a flight test has (the IMU, INS,
+/// controls, Pitot and the ground anemometer upwind).
+fn flight_without_truth(seed: u64, minutes: f64, dir: &std::path::Path) -> std::path::PathBuf {
+    use heliwind_shared::capture::CaptureWriter;
+    let mut s = Scenario::by_name("gust-open").unwrap();
+    s.truth = Mismatch {
+        gust_model: Some(Gust::PAPER_TABLE_3),
+        ..Mismatch::NONE
+    };
+    let path = dir.join(format!("anemometer-{seed}.mcap"));
+    let mut writer = CaptureWriter::create(&path).unwrap();
+    heliwind_sim::simulate(
+        &s,
+        &Vehicle::default_r50().unwrap(),
+        seed,
+        minutes * 60.0,
+        &mut |sample| {
+            if !sample.topic().starts_with("/truth/") {
+                sample
+                    .message()
+                    .write_to(&mut writer, sample.topic(), sample.t_ns())
+                    .unwrap();
+            }
+        },
+    )
+    .unwrap();
+    writer.finish().unwrap();
+    path
+}
+
+#[test]
+fn without_the_truth_the_anemometer_upwind_is_the_reference_once_its_lag_is_found() {
+    use heliwind_report::identify::WindReference;
+    let truth = Gust::PAPER_TABLE_3;
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 1..=3 {
+        let path = flight_without_truth(seed, 6.0, dir.path());
+        let id = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap();
+        for line in id.lines() {
+            println!("anemometer, seed {seed}: {line}");
+        }
+        // The anemometer stands 5 m upwind and the eddies travel at the 10 kt mean wind.
+        let WindReference::Anemometer { lag_s, correlation } = id.reference else {
+            panic!("seed {seed}: {:?}", id.reference);
+        };
+        let expected_s = 5.0 / (10.0 * 1852.0 / 3600.0);
+        assert!(
+            (lag_s - expected_s).abs() < 0.03,
+            "seed {seed}: lag {lag_s} s"
+        );
+        assert!(correlation > 0.9, "seed {seed}: correlation {correlation}");
+        // Less than against the truth at the CG (the anemometer's noise and resolution, its
+        // 32 Hz): the gain k_qg^ug within 10 %, the sums of the time-constant pairs within
+        // 15 % (against the truth: 10 %).
+        let k = value(&id, "k_qg_ug").0;
+        assert!(within(k, truth.k_qg_ug, 0.1), "seed {seed}: k_qg_ug {k}");
+        for (a, b) in [(0, 2), (1, 3)] {
+            let tau = id.gust.tau_s;
+            assert!(
+                within(tau[a] + tau[b], truth.tau_s[a] + truth.tau_s[b], 0.15),
+                "seed {seed}: τ[{a}] + τ[{b}] = {}",
+                tau[a] + tau[b]
+            );
+        }
+        assert!(
+            id.average_cost < 12.0,
+            "seed {seed}: average cost {}",
+            id.average_cost
+        );
+    }
+}
+
+#[test]
+fn an_anemometer_that_does_not_see_the_helicopters_wind_is_refused() {
+    use heliwind_shared::capture::CaptureWriter;
+    use heliwind_shared::messages::Anemometer;
+    // The anemometer's record of another flight (another seed: other turbulence) with this
+    // flight's IMU, INS, controls and Pitot: no lag makes it the wind at the helicopter.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("other-anemometer.mcap");
+    let mut writer = CaptureWriter::create(&path).unwrap();
+    let s = Scenario::by_name("gust-open").unwrap();
+    let vehicle = Vehicle::default_r50().unwrap();
+    let mut other: Vec<Anemometer> = Vec::new();
+    heliwind_sim::simulate(&s, &vehicle, 2, 60.0, &mut |sample| {
+        if let heliwind_sim::Sample::Anemometer(m) = sample {
+            other.push(m);
+        }
+    })
+    .unwrap();
+    heliwind_sim::simulate(&s, &vehicle, 1, 60.0, &mut |sample| {
+        if !sample.topic().starts_with("/truth/") && sample.topic() != "/reference/anemometer" {
+            sample
+                .message()
+                .write_to(&mut writer, sample.topic(), sample.t_ns())
+                .unwrap();
+        }
+    })
+    .unwrap();
+    for m in &other {
+        writer.write("/reference/anemometer", m).unwrap();
+    }
+    writer.finish().unwrap();
+    let err = identify::identify(&path, &vehicle).unwrap_err();
+    assert!(matches!(err, IdentifyError::Data { .. }), "{err}");
+    assert!(err.to_string().contains("lag is not known"), "{err}");
+    assert!(err.to_string().contains("other-anemometer.mcap"), "{err}");
+}
+
 #[test]
 fn a_capture_without_a_wind_reference_is_refused_naming_the_topic() {
     use heliwind_shared::capture::CaptureWriter;
