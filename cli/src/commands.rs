@@ -97,6 +97,10 @@ pub struct IdentifyArgs {
     /// bounds, costs and the test and model responses) instead of the lines for people.
     #[arg(long)]
     pub json: bool,
+    /// Also draw the fitted responses, flight against identified model (the paper's
+    /// Figs. 8–10), into this directory (made when absent): one PNG per wind component.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
 }
 
 /// `heliwind calibrate`.
@@ -600,12 +604,29 @@ pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
     write_vehicle_result(&a.out, &out_text, "[gust]", "identified", |written| {
         written.gust == Some(id.gust)
     })?;
+    let plots = match &a.plots {
+        Some(dir) => {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| BadInput(format!("--plots {}: {e}", dir.display())))?;
+            heliwind_report::plot::draw_identification(&id, dir, heliwind_report::PlotFormat::Png)?
+                .into_iter()
+                .map(|name| dir.join(name))
+                .collect()
+        }
+        None => Vec::new(),
+    };
     print_result(&id, id.lines(), a.json)?;
     if !a.json {
         println!(
             "{}: the vehicle file with the identified [gust] table",
             a.out.display()
         );
+        for plot in plots {
+            println!(
+                "{}: the responses, flight against identified model",
+                plot.display()
+            );
+        }
     }
     Ok(())
 }

@@ -22,6 +22,13 @@ pub const TURBULENCE_PNG: &str = "turbulence.png";
 pub const FILTER_PNG: &str = "filter.png";
 /// The ground-station dial of the final sustained wind.
 pub const DIAL_PNG: &str = "dial.png";
+/// `heliwind identify --plots`: the responses to U_w, V_w and W_w, flight against the
+/// identified model (Figs. 8–10).
+pub const GUST_RESPONSES_PNG: [&str; 3] = [
+    "gust_responses_u.png",
+    "gust_responses_v.png",
+    "gust_responses_w.png",
+];
 /// The vibration survey's spectra.
 pub const VIBE_PNG: &str = "vibe_spectra.png";
 /// The notch configuration the survey recommends.

@@ -24,6 +24,7 @@ use crate::vibe::{AXES as IMU_AXES, VibeCurves, VibeSummary};
 
 mod backend;
 mod filter;
+mod identify;
 mod spectra;
 mod turbulence;
 mod vibe;
@@ -31,6 +32,7 @@ mod wind;
 
 use backend::Backend;
 use filter::filter;
+use identify::responses;
 use spectra::spectra;
 use turbulence::turbulence;
 use vibe::vibe;
@@ -398,4 +400,28 @@ pub fn draw_vibe(
     path: &Path,
 ) -> Result<(), ReportError> {
     draw(path, &|p| vibe(p, summary, curves))
+}
+
+/// Draws the identification's responses, flight against identified model (the paper's
+/// Figs. 8–10), one figure per body-wind component that has fitted responses, into `out_dir`
+/// in `format`; returns the file names.
+///
+/// # Errors
+/// [`ReportError::Plot`] naming the plot that could not be drawn or written.
+pub fn draw_identification(
+    id: &crate::identify::Identification,
+    out_dir: &Path,
+    format: PlotFormat,
+) -> Result<Vec<String>, ReportError> {
+    let mut written = Vec::new();
+    for (input, png_name) in crate::identify::INPUTS.iter().zip(GUST_RESPONSES_PNG) {
+        let rs: Vec<_> = id.responses.iter().filter(|r| r.input == *input).collect();
+        if rs.is_empty() {
+            continue;
+        }
+        let name = format.name(png_name);
+        draw(&out_dir.join(&name), &|p| responses(p, input, &rs))?;
+        written.push(name);
+    }
+    Ok(written)
 }

@@ -99,6 +99,27 @@ fn the_truths_gust_model_is_recovered_on_three_seeds() {
             id.average_cost
         );
         assert!(id.responses.iter().all(|r| r.cost < 100.0), "seed {seed}");
+        if seed == 1 {
+            responses_are_drawn(&id);
+        }
+    }
+}
+
+/// `heliwind identify --plots`: one figure per wind component with fitted responses.
+fn responses_are_drawn(id: &Identification) {
+    let dir = tempfile::tempdir().unwrap();
+    let written = heliwind_report::plot::draw_identification(
+        id,
+        dir.path(),
+        heliwind_report::PlotFormat::Png,
+    )
+    .unwrap();
+    let inputs: std::collections::BTreeSet<&str> = id.responses.iter().map(|r| r.input).collect();
+    assert_eq!(written.len(), inputs.len(), "{written:?}");
+    for name in &written {
+        let bytes = std::fs::read(dir.path().join(name)).unwrap();
+        assert!(bytes.len() > 10_000, "{name}: {} bytes", bytes.len());
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name}");
     }
 }
 
