@@ -383,6 +383,24 @@ fn series<T, const K: usize>(
     out
 }
 
+/// The first and last instants of a time-sorted, non-empty series.
+fn span<const K: usize>(samples: &[(f64, [f64; K])]) -> (f64, f64) {
+    (samples[0].0, samples[samples.len() - 1].0)
+}
+
+/// The span the series' spans `(first, last)` share: its start and how many intervals of the
+/// analysis grid it holds.
+fn common_grid(spans: &[(f64, f64)]) -> (f64, usize) {
+    let first = spans.iter().map(|s| s.0).fold(f64::MIN, f64::max);
+    let last = spans.iter().map(|s| s.1).fold(f64::MAX, f64::min);
+    let n = if last > first {
+        ((last - first) / (1.0 / GRID_HZ)) as usize
+    } else {
+        0
+    };
+    (first, n)
+}
+
 /// How the air the anemometer measured reaches the helicopter (module doc): `lag_s` later at
 /// the helicopter's mean position, and later still by its downwind displacement over the
 /// advection speed (Taylor's frozen field).
@@ -474,22 +492,7 @@ fn anemometer_lag(
         mean_position_m: mean_of(position),
     };
     let dt = 1.0 / GRID_HZ;
-    let first = [anemometer[0].0, air[0].0, attitude[0].0, velocity[0].0]
-        .into_iter()
-        .fold(f64::MIN, f64::max);
-    let last = [
-        anemometer[anemometer.len() - 1].0,
-        air[air.len() - 1].0,
-        attitude[attitude.len() - 1].0,
-        velocity[velocity.len() - 1].0,
-    ]
-    .into_iter()
-    .fold(f64::MAX, f64::min);
-    let n = if last > first {
-        ((last - first) / dt) as usize
-    } else {
-        0
-    };
+    let (first, n) = common_grid(&[span(anemometer), span(air), span(attitude), span(velocity)]);
     let max_shift = (LAG_SEARCH_S / dt) as usize;
     // On the grid: the Pitot's body-x wind, body x in NED and the extra travel time to the
     // helicopter (where the Pitot reads); the anemometer's wind.
@@ -712,23 +715,14 @@ fn signals(path: &Path, vehicle: &Vehicle) -> Result<Signals, IdentifyError> {
         )
     };
     let max_delay = vehicle.delay_s.iter().copied().fold(0.0, f64::max);
-    let first = [imu[0].0, ins[0].0, controls[0].0 + max_delay, wind[0].0]
-        .into_iter()
-        .fold(f64::MIN, f64::max);
-    let last = [
-        imu[imu.len() - 1].0,
-        ins[ins.len() - 1].0,
-        controls[controls.len() - 1].0,
-        wind[wind.len() - 1].0,
-    ]
-    .into_iter()
-    .fold(f64::MAX, f64::min);
+    let (controls_first, controls_last) = span(&controls);
+    let (first, n) = common_grid(&[
+        span(&imu),
+        span(&ins),
+        (controls_first + max_delay, controls_last),
+        span(&wind),
+    ]);
     let dt = 1.0 / GRID_HZ;
-    let n = if last > first {
-        ((last - first) / dt) as usize
-    } else {
-        0
-    };
     if n < NPERSEG {
         return Err(IdentifyError::Data {
             file,

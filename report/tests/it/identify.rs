@@ -250,6 +250,37 @@ fn an_anemometer_that_does_not_see_the_helicopters_wind_is_refused() {
 }
 
 #[test]
+fn an_anemometer_without_the_pitot_is_refused_naming_the_pitots_topic() {
+    use heliwind_shared::capture::CaptureWriter;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("no-pitot.mcap");
+    let mut writer = CaptureWriter::create(&path).unwrap();
+    let s = Scenario::by_name("gust-open").unwrap();
+    heliwind_sim::simulate(
+        &s,
+        &Vehicle::default_r50().unwrap(),
+        1,
+        30.0,
+        &mut |sample| {
+            let topic = sample.topic();
+            if !topic.starts_with("/truth/") && topic != "/sensors/air" {
+                sample
+                    .message()
+                    .write_to(&mut writer, topic, sample.t_ns())
+                    .unwrap();
+            }
+        },
+    )
+    .unwrap();
+    writer.finish().unwrap();
+    let err = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap_err();
+    assert!(matches!(err, IdentifyError::Data { .. }), "{err}");
+    for needed in ["/sensors/air", "/truth/wind", "no-pitot.mcap"] {
+        assert!(err.to_string().contains(needed), "{err}");
+    }
+}
+
+#[test]
 fn a_capture_without_a_wind_reference_is_refused_naming_the_topic() {
     use heliwind_shared::capture::CaptureWriter;
     use heliwind_sim::Sample;
