@@ -140,24 +140,29 @@ fn a_helicopter_without_gust_dynamics_is_not_given_identified_time_constants() {
     }
 }
 
-/// `flight`'s capture without the truth topics: what a flight test has (the IMU, INS,
-/// controls, Pitot and the ground anemometer upwind).
-fn flight_without_truth(seed: u64, minutes: f64, dir: &std::path::Path) -> std::path::PathBuf {
+/// A capture of `gust-open` (its truth the vehicle file with the paper's gust model) with the
+/// topics `keep` accepts, plus `extra` written after them.
+fn capture_of(
+    path: &std::path::Path,
+    seed: u64,
+    seconds: f64,
+    keep: impl Fn(&str) -> bool,
+    extra: &[(&str, heliwind_shared::messages::Anemometer)],
+) {
     use heliwind_shared::capture::CaptureWriter;
     let mut s = Scenario::by_name("gust-open").unwrap();
     s.truth = Mismatch {
         gust_model: Some(Gust::PAPER_TABLE_3),
         ..Mismatch::NONE
     };
-    let path = dir.join(format!("anemometer-{seed}.mcap"));
-    let mut writer = CaptureWriter::create(&path).unwrap();
+    let mut writer = CaptureWriter::create(path).unwrap();
     heliwind_sim::simulate(
         &s,
         &Vehicle::default_r50().unwrap(),
         seed,
-        minutes * 60.0,
+        seconds,
         &mut |sample| {
-            if !sample.topic().starts_with("/truth/") {
+            if keep(sample.topic()) {
                 sample
                     .message()
                     .write_to(&mut writer, sample.topic(), sample.t_ns())
@@ -166,8 +171,16 @@ fn flight_without_truth(seed: u64, minutes: f64, dir: &std::path::Path) -> std::
         },
     )
     .unwrap();
+    for (topic, m) in extra {
+        writer.write(topic, m).unwrap();
+    }
     writer.finish().unwrap();
-    path
+}
+
+/// What a flight test has: no truth topics (the IMU, INS, controls, Pitot and the ground
+/// anemometer upwind).
+fn without_truth(topic: &str) -> bool {
+    !topic.starts_with("/truth/")
 }
 
 #[test]
@@ -176,7 +189,8 @@ fn without_the_truth_the_anemometer_upwind_is_the_reference_once_its_lag_is_foun
     let truth = Gust::PAPER_TABLE_3;
     let dir = tempfile::tempdir().unwrap();
     for seed in 1..=3 {
-        let path = flight_without_truth(seed, 6.0, dir.path());
+        let path = dir.path().join(format!("anemometer-{seed}.mcap"));
+        capture_of(&path, seed, 360.0, without_truth, &[]);
         let id = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap();
         for line in id.lines() {
             println!("anemometer, seed {seed}: {line}");
@@ -214,35 +228,22 @@ fn without_the_truth_the_anemometer_upwind_is_the_reference_once_its_lag_is_foun
 
 #[test]
 fn an_anemometer_that_does_not_see_the_helicopters_wind_is_refused() {
-    use heliwind_shared::capture::CaptureWriter;
     use heliwind_shared::messages::Anemometer;
     // The anemometer's record of another flight (another seed: other turbulence) with this
     // flight's IMU, INS, controls and Pitot: no lag makes it the wind at the helicopter.
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("other-anemometer.mcap");
-    let mut writer = CaptureWriter::create(&path).unwrap();
-    let s = Scenario::by_name("gust-open").unwrap();
     let vehicle = Vehicle::default_r50().unwrap();
-    let mut other: Vec<Anemometer> = Vec::new();
+    let mut other: Vec<(&str, Anemometer)> = Vec::new();
+    let s = Scenario::by_name("gust-open").unwrap();
     heliwind_sim::simulate(&s, &vehicle, 2, 60.0, &mut |sample| {
         if let heliwind_sim::Sample::Anemometer(m) = sample {
-            other.push(m);
+            other.push(("/reference/anemometer", m));
         }
     })
     .unwrap();
-    heliwind_sim::simulate(&s, &vehicle, 1, 60.0, &mut |sample| {
-        if !sample.topic().starts_with("/truth/") && sample.topic() != "/reference/anemometer" {
-            sample
-                .message()
-                .write_to(&mut writer, sample.topic(), sample.t_ns())
-                .unwrap();
-        }
-    })
-    .unwrap();
-    for m in &other {
-        writer.write("/reference/anemometer", m).unwrap();
-    }
-    writer.finish().unwrap();
+    let path = dir.path().join("other-anemometer.mcap");
+    let keep = |topic: &str| without_truth(topic) && topic != "/reference/anemometer";
+    capture_of(&path, 1, 60.0, keep, &other);
     let err = identify::identify(&path, &vehicle).unwrap_err();
     assert!(matches!(err, IdentifyError::Data { .. }), "{err}");
     assert!(err.to_string().contains("lag is not known"), "{err}");
@@ -251,28 +252,15 @@ fn an_anemometer_that_does_not_see_the_helicopters_wind_is_refused() {
 
 #[test]
 fn an_anemometer_without_the_pitot_is_refused_naming_the_pitots_topic() {
-    use heliwind_shared::capture::CaptureWriter;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("no-pitot.mcap");
-    let mut writer = CaptureWriter::create(&path).unwrap();
-    let s = Scenario::by_name("gust-open").unwrap();
-    heliwind_sim::simulate(
-        &s,
-        &Vehicle::default_r50().unwrap(),
+    capture_of(
+        &path,
         1,
         30.0,
-        &mut |sample| {
-            let topic = sample.topic();
-            if !topic.starts_with("/truth/") && topic != "/sensors/air" {
-                sample
-                    .message()
-                    .write_to(&mut writer, topic, sample.t_ns())
-                    .unwrap();
-            }
-        },
-    )
-    .unwrap();
-    writer.finish().unwrap();
+        |t| without_truth(t) && t != "/sensors/air",
+        &[],
+    );
     let err = identify::identify(&path, &Vehicle::default_r50().unwrap()).unwrap_err();
     assert!(matches!(err, IdentifyError::Data { .. }), "{err}");
     for needed in ["/sensors/air", "/truth/wind", "no-pitot.mcap"] {
