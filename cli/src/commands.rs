@@ -596,6 +596,10 @@ pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
     )?;
     check_output_file(&a.out)?;
     let (text, vehicle) = read_vehicle_file(&a.vehicle)?;
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| BadInput(format!("--plots {}: {e}", dir.display())))?;
+    }
     let id = identify::identify(&a.capture, &vehicle).map_err(|e| match e {
         IdentifyError::Fit(_) => anyhow::Error::from(e),
         other => BadInput(other.to_string()).into(),
@@ -606,8 +610,6 @@ pub fn identify(a: IdentifyArgs) -> anyhow::Result<()> {
     })?;
     let plots = match &a.plots {
         Some(dir) => {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| BadInput(format!("--plots {}: {e}", dir.display())))?;
             heliwind_report::plot::draw_identification(&id, dir, heliwind_report::PlotFormat::Png)?
                 .into_iter()
                 .map(|name| dir.join(name))
