@@ -211,6 +211,8 @@ pub struct CaptureWriter<W: Write + Seek = BufWriter<File>> {
     schemas: BTreeMap<&'static str, u16>,
     /// Added to `t_ns` to make `log_time` (0: `log_time` = `t_ns`, the contract's).
     log_time_offset_ns: u64,
+    /// The JSON of the message being written, kept between messages.
+    json: Vec<u8>,
 }
 
 impl<W: Write + Seek> core::fmt::Debug for CaptureWriter<W> {
@@ -258,6 +260,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
             channels: BTreeMap::new(),
             schemas: BTreeMap::new(),
             log_time_offset_ns: 0,
+            json: Vec::with_capacity(1024),
         })
     }
 
@@ -280,10 +283,11 @@ impl<W: Write + Seek> CaptureWriter<W> {
         msg: &T,
         publish_time_ns: u64,
     ) -> Result<(), CaptureError> {
-        let json = msg.to_json().map_err(|e| CaptureError::Write {
-            file: self.file.clone(),
-            reason: e.to_string(),
-        })?;
+        msg.write_json(&mut self.json)
+            .map_err(|e| CaptureError::Write {
+                file: self.file.clone(),
+                reason: e.to_string(),
+            })?;
         let (channel_id, sequence) = self.channel::<T>(topic)?;
         self.inner
             .write_to_known_channel(
@@ -293,7 +297,7 @@ impl<W: Write + Seek> CaptureWriter<W> {
                     log_time: msg.t_ns().saturating_add(self.log_time_offset_ns),
                     publish_time: publish_time_ns,
                 },
-                &json,
+                &self.json,
             )
             .map_err(|e| write_error(&self.file, e))
     }

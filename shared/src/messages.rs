@@ -124,13 +124,26 @@ pub trait Message:
     /// # Errors
     /// What `serde_json` says (it cannot fail on these types).
     fn to_json(&self) -> serde_json::Result<Vec<u8>> {
-        let json = serde_json::to_vec(self)?;
-        if !nonfinite::holds(&json, b"null") {
-            return Ok(json);
+        let mut json = Vec::with_capacity(128);
+        self.write_json(&mut json)?;
+        Ok(json)
+    }
+
+    /// [`Message::to_json`] into `out` (cleared first), so that a writer can keep one buffer
+    /// for every message instead of allocating one per message.
+    ///
+    /// # Errors
+    /// What `serde_json` says (it cannot fail on these types).
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        out.clear();
+        serde_json::to_writer(&mut *out, self)?;
+        if !nonfinite::holds(out, b"null") {
+            return Ok(());
         }
         let mut value = serde_json::to_value(self)?;
         nonfinite::mark(&mut value);
-        serde_json::to_vec(&value)
+        out.clear();
+        serde_json::to_writer(&mut *out, &value)
     }
 
     /// Reads a message as [`Message::to_json`] writes it, or as older files hold it (`null`
