@@ -140,6 +140,10 @@ pub struct FilterConfig {
     pub max_consecutive_rejections: u32,
     /// No gating for this long after a (re)initialisation, s.
     pub ungated_after_start_s: f64,
+    /// During that start, a group's sample is still refused when its NIS per row exceeds
+    /// this (a gross error, not a measurement: 100 is a 10σ sample); `None`: every sample is
+    /// fused during the start. Groups whose gate is off (`{}`) are never refused.
+    pub start_gross_nis_per_row: Option<f64>,
     /// The Pitot is fused only while the predicted airspeed is at least this (with
     /// hysteresis), m/s.
     pub pitot_min_airspeed_mps: f64,
@@ -390,6 +394,8 @@ struct RawGate {
 struct RawGating {
     max_consecutive_rejections: u32,
     ungated_after_start_s: f64,
+    #[serde(default)]
+    start_gross_nis_per_row: Option<f64>,
     rates: RawGate,
     accel: RawGate,
     attitude: RawGate,
@@ -731,6 +737,10 @@ impl EstimatorConfig {
             g.ungated_after_start_s,
             true,
         )?;
+        let start_gross_nis_per_row = g
+            .start_gross_nis_per_row
+            .map(|v| scalar(file, "gating.start_gross_nis_per_row", v, false))
+            .transpose()?;
 
         let pitot_min_airspeed_mps = scalar(
             file,
@@ -784,6 +794,7 @@ impl EstimatorConfig {
                 measurement_std,
                 gates,
                 max_consecutive_rejections: g.max_consecutive_rejections,
+                start_gross_nis_per_row,
                 ungated_after_start_s,
                 pitot_min_airspeed_mps,
                 pitot_hysteresis_mps,

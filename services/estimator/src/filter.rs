@@ -609,14 +609,23 @@ impl<const NA: usize, const SA: usize> WindFilter<NA, SA> {
                 continue;
             }
             let (first, count) = group.rows();
+            // The group's limit: its gate, or during the start only the gross-error limit.
+            let limit = match (self.config.gates[g], gating) {
+                (Gate::Threshold(limit), true) => Some(limit),
+                (Gate::Threshold(_), false) => self
+                    .config
+                    .start_gross_nis_per_row
+                    .map(|per_row| per_row * count as f64),
+                _ => None,
+            };
             // The group's own NIS, on its block of P_z: for the gate and the group's consistency.
-            let nis = if gating {
+            let nis = if gating || limit.is_some() {
                 innovation.group_nis(first..first + count)?.value
             } else {
                 0.0
             };
-            let accept = match self.config.gates[g] {
-                Gate::Threshold(limit) if gating => {
+            let accept = match limit {
+                Some(limit) => {
                     if nis <= limit {
                         self.consecutive[g] = 0;
                         true

@@ -195,6 +195,11 @@ fn bad_values_are_rejected_with_their_key() {
             "gating.pitot.probability",
         ),
         (
+            "start_gross_nis_per_row = 100.0",
+            "start_gross_nis_per_row = 0.0",
+            "gating.start_gross_nis_per_row",
+        ),
+        (
             "pitot = { probability = 0.9999 }",
             "pitot = { probability = 0.99, threshold = 3.0 }",
             "gating.pitot",

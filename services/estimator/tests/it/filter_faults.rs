@@ -331,3 +331,56 @@ fn garbage_everywhere_never_panics_and_never_publishes_a_nan() {
     );
     assert!(max_wind_error_after(&est, WIND, 20.0) < 0.3);
 }
+
+/// During the ungated start (`gating.ungated_after_start_s`) a gross outlier is still refused
+/// (`gating.start_gross_nis_per_row`): an accelerometer sample 100 m/s² off one second after
+/// the start leaves the estimate within 1 cm/s of the clean flight's, and is counted as rejected.
+/// Without the key it is fused and throws the wind off.
+#[test]
+fn a_gross_outlier_in_the_ungated_start_is_refused() {
+    use heliwind_estimator::config::Group;
+    let clean = flight(3.0, 61);
+    let mut faulty = clean.clone();
+    let at = faulty
+        .iter()
+        .position(|m| matches!(m, Msg::Imu(i) if i.t_ns >= 1_000_000_000))
+        .unwrap();
+    if let Msg::Imu(i) = &mut faulty[at] {
+        i.accel_mps2[1] += 100.0;
+    }
+    let outlier_ns = faulty[at].t_ns();
+    let wind_after = |config: &heliwind_estimator::config::EstimatorConfig, messages: &[Msg]| {
+        let mut stage = Stage::new(&r50(), config).unwrap();
+        let estimates = run_checked(&mut stage, messages);
+        let rejected = stage.filter().counters().rejections[Group::Accel as usize];
+        let e = estimates
+            .iter()
+            .find(|e| e.t_ns > outlier_ns)
+            .copied()
+            .unwrap();
+        (e.wind_ned_mps, rejected)
+    };
+    let config = constant_wind_config();
+    assert!(config.filter.ungated_after_start_s > 1.5);
+    assert!(config.filter.start_gross_nis_per_row.is_some());
+    let (reference, _) = wind_after(&config, &clean);
+    let (kept_out, rejected) = wind_after(&config, &faulty);
+    let mut fusing = config.clone();
+    fusing.filter.start_gross_nis_per_row = None;
+    let (fused, fused_rejected) = wind_after(&fusing, &faulty);
+    let off = |w: [f64; 3]| {
+        (0..3)
+            .map(|k| (w[k] - reference[k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    eprintln!(
+        "refused: {:.4} m/s off, fused: {:.4} m/s off",
+        off(kept_out),
+        off(fused)
+    );
+    assert_eq!((rejected, fused_rejected), (1, 0));
+    // The step without that sample fuses the other rows only: within a centimetre per second.
+    assert!(off(kept_out) < 0.01, "{kept_out:?} against {reference:?}");
+    assert!(off(fused) > 0.1, "{fused:?} against {reference:?}");
+}
